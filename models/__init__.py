@@ -1,0 +1,1 @@
+"""MJCF models of the emrl suite, shipped inside the wheel as `suite.models`."""

@@ -1,0 +1,27 @@
+"""Shared pieces of the suite's domains: model files and action checks."""
+
+from importlib import resources
+
+import numpy as np
+
+CONTROL_TIMESTEP = 0.01  # seconds between actions, as in the paper (Sec. IV)
+
+
+def read_model(filename: str) -> str:
+    """Returns the MJCF text of a model shipped in `suite.models`."""
+    return resources.files("suite.models").joinpath(filename).read_text()
+
+
+def wrap_angle(angle):
+    """Wraps angles to [-pi, pi)."""
+    return np.mod(np.asarray(angle) + np.pi, 2 * np.pi) - np.pi
+
+
+def checked_action(action, size: int) -> np.ndarray:
+    """Returns `action` as a float array of shape (size,), or raises ValueError."""
+    array = np.asarray(action, dtype=float)
+    if array.shape != (size,):
+        raise ValueError(f"action must have shape ({size},), got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"action must be finite, got {array.tolist()}")
+    return array

@@ -1,0 +1,102 @@
+"""Pendulum domain: torque-limited swing-up of Yoshimoto, Ishii & Sato (2000), Sec. IV."""
+
+import collections
+
+import numpy as np
+from dm_control.mujoco import Physics as _MujocoPhysics
+from dm_control.rl import control
+from dm_control.suite import base
+
+from suite import common
+
+_DEFAULT_TIME_LIMIT = 7.0  # seconds, the paper's episode length
+# Reward (23) widths; the paper does not give them. Chosen here: the reward falls to
+# 1/e at |q| = 1 rad or |qdot| = sqrt(10) rad/s.
+_DEFAULT_NU1 = 1.0
+_DEFAULT_NU2 = 10.0
+# "Released from the vicinity of the upright position": q ~ U(-0.3, 0.3) rad, still.
+_NEAR_UPRIGHT_ANGLE = 0.3
+# init="uniform": q ~ U(-pi, pi), qdot ~ U(-2, 2) rad/s.
+_UNIFORM_VELOCITY = 2.0
+INITS = ("upright", "bottom", "uniform")
+
+
+def get_model() -> str:
+    """Returns the pendulum's MJCF text."""
+    return common.read_model("pendulum.xml")
+
+
+def swingup(time_limit: float = _DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None,
+            **task_kwargs) -> control.Environment:
+    """Returns the swing-up task: 7 s episodes, control every 0.01 s, reward (23)."""
+    physics = Physics.from_xml_string(get_model())
+    task = SwingUp(random=random, **task_kwargs)
+    environment_kwargs = environment_kwargs or {}
+    return control.Environment(physics, task, time_limit=time_limit,
+                               control_timestep=common.CONTROL_TIMESTEP, **environment_kwargs)
+
+
+class Physics(_MujocoPhysics):
+    """Physics of the pendulum with named accessors."""
+
+    def angle(self) -> float:
+        """Angle of the pole from the upright, wrapped to [-pi, pi)."""
+        return float(common.wrap_angle(self.named.data.qpos["hinge"][0]))
+
+    def angular_velocity(self) -> float:
+        """Angular velocity of the pole, rad/s."""
+        return float(self.named.data.qvel["hinge"][0])
+
+    def torque_limit(self) -> float:
+        """The motor's torque limit umax."""
+        return float(self.named.model.actuator_ctrlrange["torque"][1])
+
+    def set_state_angles(self, angle: float, velocity: float) -> None:
+        """Puts the pole at `angle` with `velocity` and recomputes derived quantities."""
+        self.named.data.qpos["hinge"] = angle
+        self.named.data.qvel["hinge"] = velocity
+        self.forward()
+
+
+class SwingUp(base.Task):
+    """Swing the pendulum up and keep it upright; reward r = exp(-q^2/nu1 - qdot^2/nu2)."""
+
+    def __init__(self, nu1: float = _DEFAULT_NU1, nu2: float = _DEFAULT_NU2,
+                 init: str = "upright", random=None):
+        """Initializes the task; `init` is one of INITS."""
+        if init not in INITS:
+            raise ValueError(f"init must be one of {', '.join(INITS)}; got {init!r}")
+        if not (nu1 > 0 and nu2 > 0):
+            raise ValueError(f"nu1 and nu2 must be positive; got nu1={nu1}, nu2={nu2}")
+        self.nu1, self.nu2, self.init = float(nu1), float(nu2), init
+        super().__init__(random=random)
+
+    def initialize_episode(self, physics: Physics) -> None:
+        """Sets the initial state from the task's distribution."""
+        if self.init == "upright":
+            angle = self.random.uniform(-_NEAR_UPRIGHT_ANGLE, _NEAR_UPRIGHT_ANGLE)
+            velocity = 0.0
+        elif self.init == "bottom":
+            angle, velocity = -np.pi, 0.0
+        else:
+            angle = self.random.uniform(-np.pi, np.pi)
+            velocity = self.random.uniform(-_UNIFORM_VELOCITY, _UNIFORM_VELOCITY)
+        physics.named.data.qpos["hinge"] = angle
+        physics.named.data.qvel["hinge"] = velocity
+        super().initialize_episode(physics)
+
+    def before_step(self, action, physics: Physics) -> None:
+        """Checks the action, then sets the motor's torque (clipped by MuJoCo)."""
+        physics.set_control(common.checked_action(action, physics.model.nu))
+
+    def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        """Returns the wrapped angle and the angular velocity."""
+        obs = collections.OrderedDict()
+        obs["angle"] = np.array([physics.angle()])
+        obs["velocity"] = np.array([physics.angular_velocity()])
+        return obs
+
+    def get_reward(self, physics: Physics) -> float:
+        """Reward (23) of the state after the step."""
+        q, qdot = physics.angle(), physics.angular_velocity()
+        return float(np.exp(-q**2 / self.nu1 - qdot**2 / self.nu2))

@@ -1,0 +1,150 @@
+"""Headless rendering: MP4 videos, stroboscope pictures and time-series plots."""
+
+import os
+import pathlib
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import mediapy  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from suite._gl import HELP, RenderingError  # noqa: E402
+from suite.common import wrap_angle  # noqa: E402
+from suite.rollout import Trajectory  # noqa: E402
+
+_CAMERA = "front"
+_HEIGHT, _WIDTH = 480, 640  # even sizes give yuv420p video
+_GHOST_ALPHA = (0.12, 0.9)  # alpha of the earliest and the latest ghost
+
+
+def _renderer(physics, height: int, width: int) -> mujoco.Renderer:
+    """Returns a MuJoCo renderer, or raises RenderingError that names the fixes."""
+    try:
+        return mujoco.Renderer(physics.model.ptr, height, width, max_geom=20_000)
+    except Exception as error:  # the GL bindings raise many kinds; all mean the same here
+        backend = os.environ.get("MUJOCO_GL", "(unset)")
+        raise RenderingError(f"cannot render with MUJOCO_GL={backend} "
+                             f"({type(error).__name__}: {error}). {HELP}") from error
+
+
+def _set_state(physics, qpos: np.ndarray, data: mujoco.MjData | None = None) -> mujoco.MjData:
+    """Puts `qpos` into `data` (default: the physics' own) and updates its kinematics."""
+    data = physics.data.ptr if data is None else data
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(physics.model.ptr, data)
+    return data
+
+
+def frame_indices(trajectory: Trajectory, interval: float) -> np.ndarray:
+    """Indices of the states at t = 0, interval, 2 interval, ... within the trajectory."""
+    dt = float(np.median(np.diff(trajectory.times)))
+    stride = max(1, int(round(interval / dt)))
+    return np.arange(0, len(trajectory.times), stride)
+
+
+def render_frames(physics, trajectory: Trajectory, indices, height: int = _HEIGHT,
+                  width: int = _WIDTH) -> np.ndarray:
+    """Renders the states at `indices` as an array (n, height, width, 3) of uint8."""
+    saved = physics.data.qpos.copy()
+    with _renderer(physics, height, width) as renderer:
+        frames = []
+        for index in indices:
+            renderer.update_scene(_set_state(physics, trajectory.qpos[index]), camera=_CAMERA)
+            frames.append(renderer.render())
+    _set_state(physics, saved)
+    return np.stack(frames)
+
+
+def write_video(physics, trajectory: Trajectory, path, fps: int = 25, height: int = _HEIGHT,
+                width: int = _WIDTH) -> pathlib.Path:
+    """Writes the trajectory as an MP4 at its real speed; returns the path."""
+    import imageio_ffmpeg
+
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    frames = render_frames(physics, trajectory, frame_indices(trajectory, 1.0 / fps), height, width)
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mediapy.write_video(path, frames, fps=fps)
+    return path
+
+
+def render_ghosts(physics, trajectory: Trajectory, n_poses: int = 16, height: int = _HEIGHT,
+                  width: int = _WIDTH) -> np.ndarray:
+    """Multi-exposure image: `n_poses` evenly spaced poses, earlier ones fading ghosts."""
+    indices = np.unique(np.linspace(0, len(trajectory.times) - 1, n_poses).round().astype(int))
+    model = physics.model.ptr
+    ghost = mujoco.MjData(model)
+    option, perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
+    saved = physics.data.qpos.copy()
+    with _renderer(physics, height, width) as renderer:
+        renderer.update_scene(_set_state(physics, trajectory.qpos[indices[-1]]), camera=_CAMERA,
+                              scene_option=option)
+        scene = renderer.scene
+        alphas = np.linspace(*_GHOST_ALPHA, len(indices))
+        for index, alpha in zip(indices[:-1], alphas[:-1]):
+            first = scene.ngeom
+            mujoco.mjv_addGeoms(model, _set_state(physics, trajectory.qpos[index], ghost), option,
+                                perturb, mujoco.mjtCatBit.mjCAT_DYNAMIC, scene)
+            for k in range(first, scene.ngeom):
+                scene.geoms[k].rgba[3] = alpha
+        image = renderer.render()
+    _set_state(physics, saved)
+    return image
+
+
+def write_ghosts(physics, trajectory: Trajectory, path, n_poses: int = 16) -> pathlib.Path:
+    """Writes the multi-exposure stroboscope PNG; returns the path."""
+    image = render_ghosts(physics, trajectory, n_poses)
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mediapy.write_image(path, image)
+    return path
+
+
+def write_strip(physics, trajectory: Trajectory, path, interval: float = 0.25,
+                per_row: int = 10, title: str = "") -> pathlib.Path:
+    """Writes the time strip of the paper's Fig. 1 and 3: poses left to right, labelled."""
+    indices = frame_indices(trajectory, interval)
+    frames = render_frames(physics, trajectory, indices, height=240, width=240)
+    rows = int(np.ceil(len(indices) / per_row))
+    figure, axes = plt.subplots(rows, per_row, figsize=(1.4 * per_row, 1.6 * rows + 0.4),
+                                squeeze=False)
+    for ax in axes.flat:
+        ax.axis("off")
+    for ax, frame, index in zip(axes.flat, frames, indices):
+        ax.imshow(frame)
+        ax.set_title(f"{trajectory.times[index] - trajectory.times[0]:.2f} s", fontsize=8)
+    if title:
+        figure.suptitle(title)
+    figure.tight_layout()
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path
+
+
+def write_time_series(trajectory: Trajectory, path, joint_names, title: str = "") -> pathlib.Path:
+    """Writes joint angles and the control signal against time, like the paper's Fig. 4."""
+    times = trajectory.times - trajectory.times[0]
+    figure, (ax_angle, ax_control) = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
+    styles = ("--", ":", "-.")
+    for k, name in enumerate(joint_names):
+        ax_angle.plot(times, wrap_angle(trajectory.qpos[:, k]), styles[k % 3], label=name)
+    ax_angle.axhline(0.0, color="0.7", lw=0.8)
+    ax_angle.set_ylabel("joint angle (rad)")
+    ax_angle.legend(loc="upper right")
+    ax_control.plot(times[1:], trajectory.actions[:, 0], "-", color="k", label="torque")
+    ax_control.set_ylabel("control u (N m)")
+    ax_control.set_xlabel("time (s)")
+    if title:
+        ax_angle.set_title(title)
+    figure.tight_layout()
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path
