@@ -1,0 +1,525 @@
+"""Normalized Gaussian network (NGnet) and its on-line EM, eq. (1)-(9) of the paper.
+
+Yoshimoto, Ishii & Sato (2000), Sec. II, after Sato & Ishii (2000). Knows nothing of RL.
+
+Shapes: M units, input x in R^N, output y in R^D, x~ = (x', 1)' in R^K with K = N + 1.
+
+What is stored. The on-line EM keeps, per unit, discounted sums of the sufficient statistics
+x~ x~' (whose last row holds x' and 1), y x~' and |y|^2, weighted by the posterior (6), packed
+in one array so that the step-wise update (7a) is a few NumPy calls. The parameters depend only
+on ratios of these sums, so the normalisation eta(t) of (6) cancels from them; eta(t) of (7b) is
+kept for the unit usage <<1>>_i(t), the paper's discounted mean of P_i. The M-step re-solves the
+parameters from them each step (8a), (8d), (8e), (9): with N + 1 <= 7 this is as cheap as the
+rank-one recursion (8b)-(8c), and it is the same estimator. The solve goes through the
+Cholesky factor of the normalised matrix A_i = <<x~ x~'>>_i / <<1>>_i + diag(r_i I, 0), whose
+top-left Schur complement is the regularised covariance Sigma_i + r_i I, so that
+    x~' A_i^{-1} x~ = 1 + (x - mu_i)' (Sigma_i + r_i I)^{-1} (x - mu_i),   log|A_i| = log|Sigma_i + r_i I|
+and one factor gives the Mahalanobis distances, the log-determinants (1b) and W~_i (8d).
+
+The numerical traps of on-line EM and their guards (see the notes):
+1. first datum: every unit starts from prior pseudo-counts (`prior_samples`), so eta(t) = 1
+   never wipes a unit out and no matrix is ever singular;
+2. starved units: each unit forgets in its own time, by lambda(t)^P_i(t) (weight-dependent
+   forgetting) instead of lambda(t): a unit that explains nothing neither decays to underflow
+   nor is overwritten by far-away samples. While lambda(t) -> 1 this is the paper's estimator
+   exactly (the same ratios); with a cap lambda < 1 it forgets per sample it explained;
+3. negative variance: sigma_i^2 from (8e) is clamped to `min_variance`;
+4. singular inputs: the covariance is regularised by r_i = ridge tr(Sigma_i) / N + ridge_floor;
+5. frozen learning rate: lambda(t) is capped by `max_discount` < 1, so learning stays alive.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import pathlib
+import tempfile
+import zipfile
+
+import numpy as np
+
+FORMAT_VERSION = 1
+_KIND = "emrl.NGnet"
+_LOG_2PI = math.log(2.0 * math.pi)
+_NEGLIGIBLE = 1e-10  # a responsibility below this leaves a unit's statistics unchanged
+
+
+@dataclasses.dataclass(frozen=True)
+class NGnetConfig:
+    """Hyperparameters of an NGnet and its on-line EM; validated on construction.
+
+    Discount schedule [Sato & Ishii 2000, capped here]: lambda(t) = min(max_discount,
+    1 - (1 - discount_a) / (discount_a t + discount_b)); eta(t) follows (7b) from eta(0) =
+    `initial_eta`. With max_discount < 1, eta(t) tends to 1 - max_discount, never to 0.
+
+    Unit production [criterion of Sato & Ishii 2000, threshold chosen here]: a sample whose
+    input is farther than `produce_distance` (Mahalanobis, in each unit's own metric) from
+    every unit gets a new unit at x, with covariance diag(init_width^2), output W~ = (0, y),
+    variance `init_variance`, and the weight of `prior_samples` samples. Deletion: a unit whose
+    usage <<1>>_i(t) (the discounted mean of its posterior, (7a) with f = 1) falls below
+    `delete_count` eta(t), i.e. which explained less than `delete_count` samples lately in the
+    discount's memory, is removed; 0 disables deletion.
+    """
+
+    init_width: float | tuple[float, ...] = 0.3  # std of a new unit, per input dimension
+    init_variance: float = 0.1  # sigma^2 of a new unit's output
+    prior_samples: float = 1.0  # pseudo-count of a new unit's prior, in samples
+    produce_distance: float = 2.0  # Mahalanobis radius beyond which a unit is produced
+    delete_count: float = 1e-3  # delete a unit holding fewer effective samples than this
+    max_units: int = 200
+    initial_eta: float = 1.0  # eta(0) of (7b)
+    discount_a: float = 0.999  # a of lambda(t), 0 < a < 1
+    discount_b: float = 1.0  # b of lambda(t), > 0
+    max_discount: float = 1.0  # cap on lambda(t); < 1 keeps learning alive
+    ridge: float = 1e-2  # relative ridge on each covariance
+    ridge_floor: float = 1e-8  # absolute ridge on each covariance, input units squared
+    min_variance: float = 1e-6  # floor of sigma_i^2
+
+    def __post_init__(self):
+        widths = np.atleast_1d(np.asarray(self.init_width, dtype=float))
+        checks = {
+            "init_width": bool(np.all(widths > 0) and np.all(np.isfinite(widths))),
+            "init_variance": self.init_variance > 0,
+            "prior_samples": self.prior_samples > 0,
+            "produce_distance": self.produce_distance > 0,
+            "delete_count": self.delete_count >= 0,
+            "max_units": isinstance(self.max_units, int) and self.max_units >= 1,
+            "initial_eta": 0 < self.initial_eta <= 1,
+            "discount_a": 0 < self.discount_a < 1,
+            "discount_b": self.discount_b > 0,
+            "max_discount": 0 < self.max_discount <= 1,
+            "ridge": self.ridge >= 0,
+            "ridge_floor": self.ridge_floor > 0,
+            "min_variance": self.min_variance > 0,
+        }
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(f"NGnetConfig.{name} is out of range: {getattr(self, name)!r}")
+
+    def to_dict(self) -> dict:
+        """The config as plain JSON-able values."""
+        values = dataclasses.asdict(self)
+        if isinstance(self.init_width, tuple):
+            values["init_width"] = list(self.init_width)
+        return values
+
+    @classmethod
+    def from_dict(cls, values: dict) -> NGnetConfig:
+        """Inverse of `to_dict`; unknown keys raise ValueError."""
+        unknown = set(values) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ValueError(f"unknown NGnetConfig keys: {', '.join(sorted(unknown))}")
+        values = dict(values)
+        if isinstance(values.get("init_width"), list):
+            values["init_width"] = tuple(values["init_width"])
+        return cls(**values)
+
+
+def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
+    """log sum exp over `axis`, kept as a size-1 axis."""
+    peak = a.max(axis=axis, keepdims=True)
+    peak = np.where(np.isfinite(peak), peak, 0.0)
+    return peak + np.log(np.exp(a - peak).sum(axis=axis, keepdims=True))
+
+
+class NGnet:
+    """Normalized Gaussian network y(x) = sum_i N_i(x) W~_i x~ (1a) with on-line EM (6)-(9)."""
+
+    def __init__(self, input_dim: int, output_dim: int, config: NGnetConfig | None = None):
+        """An empty network; units come from `add_unit`, `partial_fit` or `fit`."""
+        if input_dim < 1 or output_dim < 1:
+            raise ValueError(f"input_dim and output_dim must be >= 1; got {input_dim}, {output_dim}")
+        self.config = config or NGnetConfig()
+        self.input_dim, self.output_dim = int(input_dim), int(output_dim)
+        widths = np.broadcast_to(np.asarray(self.config.init_width, float), (self.input_dim,))
+        self._init_width = widths.copy()
+        k, d = self.input_dim + 1, self.output_dim
+        self._k = k
+        # Packed discounted statistics per unit: <<x~ x~'>> (K*K), <<y x~'>> (D*K), <<|y|^2>> (1).
+        self._stats = np.zeros((0, k * k + d * k + 1))
+        self._usage = np.zeros(0)  # <<1>>_i(t) of (7a), for deletion
+        self._mask = np.zeros((k, k))
+        self._mask[:-1, :-1] = np.eye(k - 1)  # where the covariance ridge goes in A_i
+        self.t = 0  # number of on-line updates so far
+        self.eta = self.config.initial_eta  # eta(t) of (7b)
+        self._m_step()  # empty parameter arrays
+
+    # ----------------------------------------------------------------- parameters
+    @property
+    def n_units(self) -> int:
+        """Number of units M."""
+        return self._stats.shape[0]
+
+    @property
+    def means(self) -> np.ndarray:
+        """Unit centres mu_i, (M, N) (8a)."""
+        return self._mean
+
+    @property
+    def covariances(self) -> np.ndarray:
+        """Regularised covariances Sigma_i + r_i I, (M, N, N): inverse of (9)'s block."""
+        inverse = self._prec_chol.transpose(0, 2, 1) @ self._prec_chol  # A^{-1}
+        return np.linalg.inv(inverse[:, :-1, :-1])
+
+    @property
+    def precisions_cholesky(self) -> np.ndarray:
+        """Lower-triangular U_i with A_i^{-1} = U_i' U_i, (M, K, K); see the module doc."""
+        return self._prec_chol
+
+    @property
+    def regressors(self) -> np.ndarray:
+        """Linear regressors W~_i = (W_i, b_i), (M, D, N + 1) (8d)."""
+        return self._regressor
+
+    @property
+    def variances(self) -> np.ndarray:
+        """Output variances sigma_i^2, (M,) (8e)."""
+        return self._variance
+
+    @property
+    def counts(self) -> np.ndarray:
+        """Effective number of samples each unit holds (its discounted sum of P_i), (M,)."""
+        return self._stats[:, self._k * self._k - 1]
+
+    @property
+    def usage(self) -> np.ndarray:
+        """Unit usage <<1>>_i(t), the discounted mean (7a) of the posterior, (M,)."""
+        return self._usage
+
+    def statistics(self) -> dict[str, np.ndarray]:
+        """Copies of the discounted sums of x~ x~', y x~', |y|^2 per unit."""
+        sxx, syx, syy = self._unpack(self._stats)
+        return {"xx": sxx.copy(), "yx": syx.copy(), "yy": syy.copy()}
+
+    def _unpack(self, stats: np.ndarray):
+        k, d, m = self._k, self.output_dim, stats.shape[0]
+        sxx = stats[:, :k * k].reshape(m, k, k)
+        syx = stats[:, k * k:k * k + d * k].reshape(m, d, k)
+        return sxx, syx, stats[:, -1]
+
+    def _solve(self, stats: np.ndarray) -> tuple[np.ndarray, ...]:
+        """M-step for the units of `stats`: (8a), (9) with the ridge, (8d), (8e)."""
+        n, d, cfg = self.input_dim, self.output_dim, self.config
+        sxx, syx, syy = self._unpack(stats)
+        inv_count = 1.0 / sxx[:, -1, -1]
+        second = sxx * inv_count[:, None, None]  # [[Sigma + mu mu', mu], [mu', 1]]
+        mean = second[:, -1, :-1]  # (8a)
+        trace = np.trace(second, axis1=1, axis2=2) - 1.0 - (mean * mean).sum(axis=1)
+        ridge = cfg.ridge * np.maximum(trace, 0.0) / n + cfg.ridge_floor  # trap 4
+        chol = np.linalg.cholesky(second + ridge[:, None, None] * self._mask)
+        prec_chol = np.linalg.inv(chol)  # U = L^{-1}, A^{-1} = U'U
+        log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)  # log|Sigma|
+        yx = syx * inv_count[:, None, None]
+        regressor = (yx @ prec_chol.transpose(0, 2, 1)) @ prec_chol  # (8d)
+        explained = (regressor * yx).sum(axis=(1, 2))
+        variance = np.maximum((syy * inv_count - explained) / d, cfg.min_variance)  # (8e), trap 3
+        # log of the normalising constants of (2) without 1/M: G_i and the output Gaussian.
+        log_norm = -0.5 * ((n + d) * _LOG_2PI + log_det + d * np.log(variance))
+        return mean.copy(), prec_chol, regressor, variance, log_det, log_norm
+
+    _PARAMETERS = ("_mean", "_prec_chol", "_regressor", "_variance", "_log_det", "_log_norm")
+
+    def _m_step(self, units: np.ndarray | None = None) -> None:
+        """Re-solves the parameters of all units, or only of the `units` given (indices)."""
+        if units is None:
+            for name, value in zip(self._PARAMETERS, self._solve(self._stats)):
+                setattr(self, name, value)
+        else:
+            for name, value in zip(self._PARAMETERS, self._solve(self._stats[units])):
+                getattr(self, name)[units] = value
+
+    # ----------------------------------------------------------------- E-step
+    def _augment(self, x: np.ndarray) -> np.ndarray:
+        """x~ = (x', 1)' for a batch (T, N) -> (T, K)."""
+        xt = np.ones((x.shape[0], self._k))
+        xt[:, :-1] = x
+        return xt
+
+    def _mahalanobis(self, xt: np.ndarray) -> np.ndarray:
+        """Squared Mahalanobis distances to each unit, (T, K) -> (T, M): |U_i x~|^2 - 1."""
+        z = xt @ self._prec_chol.transpose(0, 2, 1)  # (M, T, K)
+        return np.maximum((z * z).sum(axis=2) - 1.0, 0.0).T
+
+    def _log_gaussians(self, xt: np.ndarray) -> np.ndarray:
+        """log G_i(x) (1b) for a batch x~ (T, K) -> (T, M)."""
+        return -0.5 * (self.input_dim * _LOG_2PI + self._log_det + self._mahalanobis(xt))
+
+    def _log_output_density(self, y: np.ndarray, unit_outputs: np.ndarray) -> np.ndarray:
+        """log Normal(y; W~_i x~, sigma_i^2 I), (T, M)."""
+        return (self._log_output_residual(y, unit_outputs)
+                - 0.5 * self.output_dim * (_LOG_2PI + np.log(self._variance)))
+
+    def _unit_outputs(self, xt: np.ndarray) -> np.ndarray:
+        """W~_i x~ for a batch (T, K) -> (T, M, D)."""
+        return (xt @ self._regressor.transpose(0, 2, 1)).transpose(1, 0, 2)
+
+    def _log_output_residual(self, y: np.ndarray, unit_outputs: np.ndarray) -> np.ndarray:
+        """-|y - W~_i x~|^2 / (2 sigma_i^2), (T, M)."""
+        residual = ((y[:, None, :] - unit_outputs) ** 2).sum(axis=2)
+        return -0.5 * residual / self._variance
+
+    def _check_x(self, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            x = x[None, :]
+        if x.ndim != 2 or x.shape[1] != self.input_dim:
+            raise ValueError(f"inputs must have shape (T, {self.input_dim}); got {x.shape}")
+        return x
+
+    def _check_y(self, y, rows: int) -> np.ndarray:
+        y = np.asarray(y, dtype=float).reshape(rows, -1)
+        if y.shape[1] != self.output_dim:
+            raise ValueError(f"outputs must have {self.output_dim} columns; got {y.shape[1]}")
+        return y
+
+    def _require_units(self) -> None:
+        if self.n_units == 0:
+            raise ValueError("the NGnet has no units yet")
+
+    def log_unit_weights(self, x) -> np.ndarray:
+        """log N_i(x) = log P(i | x) for a batch (T, N) -> (T, M)."""
+        self._require_units()
+        log_g = self._log_gaussians(self._augment(self._check_x(x)))
+        return log_g - _logsumexp(log_g, axis=1)
+
+    def log_joint(self, x, y) -> np.ndarray:
+        """log P(x, y, i | theta) (2) for a batch -> (T, M)."""
+        self._require_units()
+        x = self._check_x(x)
+        y = self._check_y(y, x.shape[0])
+        xt = self._augment(x)
+        return (self._log_norm - 0.5 * self._mahalanobis(xt) - math.log(self.n_units)
+                + self._log_output_residual(y, self._unit_outputs(xt)))
+
+    def posterior(self, x, y) -> np.ndarray:
+        """P(i | x, y, theta) (3) for a batch -> (T, M), computed in the log domain."""
+        log_joint = self.log_joint(x, y)
+        return np.exp(log_joint - _logsumexp(log_joint, axis=1))
+
+    def predict(self, x) -> np.ndarray:
+        """Output (1a), y(x) = E[y | x], for a batch (T, N) -> (T, D)."""
+        self._require_units()
+        xt = self._augment(self._check_x(x))
+        log_g = self._log_gaussians(xt)
+        weights = np.exp(log_g - _logsumexp(log_g, axis=1))
+        return np.einsum("tm,tmd->td", weights, self._unit_outputs(xt))
+
+    expected_output = predict
+
+    def log_conditional(self, x, y) -> np.ndarray:
+        """log P(y | x, theta) for a batch -> (T,)."""
+        self._require_units()
+        x = self._check_x(x)
+        y = self._check_y(y, x.shape[0])
+        xt = self._augment(x)
+        log_g = self._log_gaussians(xt)
+        log_weights = log_g - _logsumexp(log_g, axis=1)
+        joint = log_weights + self._log_output_density(y, self._unit_outputs(xt))
+        return _logsumexp(joint, axis=1)[:, 0]
+
+    def sample(self, x, rng: np.random.Generator) -> np.ndarray:
+        """y ~ P(y | x): a unit i ~ N_i(x), then y ~ Normal(W~_i x~, sigma_i^2 I); (T, D)."""
+        self._require_units()
+        xt = self._augment(self._check_x(x))
+        log_g = self._log_gaussians(xt)
+        weights = np.exp(log_g - _logsumexp(log_g, axis=1))
+        cumulative = np.cumsum(weights, axis=1)
+        draws = rng.random((xt.shape[0], 1)) * cumulative[:, -1:]
+        units = np.minimum((cumulative < draws).sum(axis=1), self.n_units - 1)
+        means = self._unit_outputs(xt)[np.arange(xt.shape[0]), units]
+        noise = rng.standard_normal(means.shape)
+        return means + np.sqrt(self._variance[units])[:, None] * noise
+
+    # ----------------------------------------------------------------- units
+    def add_unit(self, mean, output, width=None, variance: float | None = None,
+                 samples: float | None = None) -> None:
+        """Adds a unit at `mean` predicting the constant `output`, as `samples` prior samples."""
+        cfg = self.config
+        mean = np.asarray(mean, float).reshape(self.input_dim)
+        output = np.asarray(output, float).reshape(self.output_dim)
+        width = self._init_width if width is None else np.broadcast_to(
+            np.asarray(width, float), (self.input_dim,))
+        variance = cfg.init_variance if variance is None else float(variance)
+        samples = cfg.prior_samples if samples is None else float(samples)
+        xt = np.append(mean, 1.0)
+        second = np.outer(xt, xt)
+        second[:-1, :-1] += np.diag(width**2)
+        regressor = np.zeros((self.output_dim, self._k))
+        regressor[:, -1] = output
+        yx = regressor @ second
+        yy = np.einsum("dk,dk->", regressor, yx) + self.output_dim * variance
+        row = samples * np.concatenate([second.ravel(), yx.ravel(), [yy]])
+        self._stats = np.vstack([self._stats, row])
+        self._usage = np.append(self._usage, samples * self.eta)  # as many samples in (7a)
+        self._m_step()
+
+    def remove_units(self, keep: np.ndarray) -> None:
+        """Keeps only the units where the boolean mask `keep` is true."""
+        keep = np.asarray(keep, bool)
+        self._stats, self._usage = self._stats[keep], self._usage[keep]
+        self._m_step()
+
+    # ----------------------------------------------------------------- on-line EM
+    def _next_discount(self) -> float:
+        """lambda(t) of the next step: the schedule of NGnetConfig, capped."""
+        cfg = self.config
+        t = self.t + 1
+        return min(cfg.max_discount,
+                   1.0 - (1.0 - cfg.discount_a) / (cfg.discount_a * t + cfg.discount_b))
+
+    def _features(self, xt: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Packed sufficient statistics (x~ x~', y x~', |y|^2) of a batch x~ (T, K) -> (T, F)."""
+        rows = xt.shape[0]
+        # (x~', y')' x~' holds x~ x~' above y x~': row-major, it is the packed order.
+        outer = (np.concatenate((xt, y), axis=1)[:, :, None] * xt[:, None, :]).reshape(rows, -1)
+        return np.concatenate((outer, (y * y).sum(axis=1, keepdims=True)), axis=1)
+
+    def partial_fit(self, x, y, weight=1.0, manage_units: bool = True) -> NGnet:
+        """On-line EM, one step (6)-(9) per sample of `x` (N,) or (T, N), in order.
+
+        `weight` (scalar or (T,), >= 0) multiplies each sample's posterior P_i(t): the actor's
+        modified E-step (20b), (22). A zero weight leaves the network unchanged. With
+        `manage_units`, units are produced and deleted by the criteria of NGnetConfig.
+        """
+        x = self._check_x(x)
+        y = self._check_y(y, x.shape[0])
+        weights = np.asarray(weight, dtype=float)
+        if weights.ndim == 0:
+            weights = np.full(x.shape[0], float(weights))
+        if weights.shape != (x.shape[0],):
+            raise ValueError(f"weight must be a scalar or have shape ({x.shape[0]},)")
+        if not (np.isfinite(weights).all() and (weights >= 0).all()):
+            raise ValueError("weights must be finite and non-negative")
+        if self.n_units == 0 and not manage_units:
+            raise ValueError("the NGnet has no units yet")
+        xts = self._augment(x)
+        features = self._features(xts, y)
+        if not np.isfinite(features).all():
+            raise ValueError("inputs and outputs must be finite (and their squares too)")
+        for row in range(x.shape[0]):
+            if weights[row] != 0.0:
+                self._step(xts[row], y[row], features[row], weights[row], manage_units)
+        return self
+
+    def _step(self, xt: np.ndarray, y: np.ndarray, feature: np.ndarray, weight: float,
+              manage_units: bool) -> None:
+        """One on-line EM step for one sample x~ (K,), y (D,): few NumPy calls, no loops."""
+        cfg = self.config
+        if self.n_units == 0:
+            self.add_unit(xt[:-1], y)
+        z = self._prec_chol @ xt  # (M, K)
+        mahalanobis = (z * z).sum(axis=1) - 1.0
+        if (manage_units and self.n_units < cfg.max_units
+                and mahalanobis.min() > cfg.produce_distance**2):  # production
+            self.add_unit(xt[:-1], y)
+            z = self._prec_chol @ xt
+            mahalanobis = (z * z).sum(axis=1) - 1.0
+        # E-step (3) with theta(t-1), in the log domain.
+        residual = ((y - self._regressor @ xt) ** 2).sum(axis=1)
+        log_joint = self._log_norm - 0.5 * (mahalanobis + residual / self._variance)
+        posterior = np.exp(log_joint - log_joint.max())
+        responsibility = (weight / posterior.sum()) * posterior
+        discount = self._next_discount()
+        eta = 1.0 / (1.0 + discount / self.eta)  # (7b)
+        # (7a) in each unit's own time: forget by lambda^P_i (trap 2), add P_i f. Units
+        # with a negligible share are left as they are: for them both terms round to nothing.
+        units = np.nonzero(responsibility > _NEGLIGIBLE)[0]
+        share = responsibility[units]
+        stats = self._stats[units] * np.exp(share * math.log(discount))[:, None]
+        self._stats[units] = stats + share[:, None] * feature
+        self._usage *= 1.0 - eta  # (7a) with f = 1
+        self._usage[units] += eta * share
+        self.eta, self.t = eta, self.t + 1
+        self._m_step(units)  # (8), (9)
+        if manage_units and cfg.delete_count > 0 and self.n_units > 1:  # deletion
+            keep = self._usage >= cfg.delete_count * eta
+            if not keep.all():
+                self.remove_units(keep)
+
+    # ----------------------------------------------------------------- batch EM
+    def fit(self, x, y, n_iter: int = 100, tol: float = 1e-8) -> NGnet:
+        """Batch EM (3)-(5) from the current units: the reference for the on-line EM.
+
+        The weighted means (5) replace the on-line statistics, so `partial_fit` can go on.
+        """
+        self._require_units()
+        x = self._check_x(x)
+        y = self._check_y(y, x.shape[0])
+        features = self._features(self._augment(x), y)
+        previous = -np.inf
+        for _ in range(n_iter):
+            log_joint = self.log_joint(x, y)  # E-step (3)
+            log_norm = _logsumexp(log_joint, axis=1)
+            posterior = np.exp(log_joint - log_norm)
+            self._stats = posterior.T @ features  # (5), times T: the same ratios
+            self._usage = posterior.mean(axis=0)
+            self._m_step()  # M-step
+            likelihood = float(log_norm.mean())
+            if abs(likelihood - previous) <= tol * max(1.0, abs(likelihood)):
+                break
+            previous = likelihood
+        return self
+
+    # ----------------------------------------------------------------- files
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Everything needed to rebuild the network exactly, as arrays."""
+        return {
+            "stats": self._stats.copy(),
+            "usage": self._usage.copy(),
+            "dims": np.array([self.input_dim, self.output_dim]),
+            "t": np.array(self.t),
+            "eta": np.array(self.eta),
+            "init_width": self._init_width.copy(),
+            "config": np.array(json.dumps(self.config.to_dict())),
+        }
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, np.ndarray]) -> NGnet:
+        """Inverse of `state_dict`."""
+        config = NGnetConfig.from_dict(json.loads(str(state["config"])))
+        input_dim, output_dim = (int(v) for v in state["dims"])
+        net = cls(input_dim, output_dim, config)
+        net._stats = np.array(state["stats"], dtype=float)
+        net._usage = np.array(state["usage"], dtype=float)
+        net.t, net.eta = int(state["t"]), float(state["eta"])
+        net._init_width = np.array(state["init_width"], dtype=float)
+        net._m_step()
+        return net
+
+    def save(self, path) -> None:
+        """Writes the full state to `.npz` (atomically: temporary file, then rename)."""
+        path = pathlib.Path(path)
+        arrays = self.state_dict()
+        arrays["format_version"] = np.array(FORMAT_VERSION)
+        arrays["kind"] = np.array(_KIND)
+        handle, temporary = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+        try:
+            with os.fdopen(handle, "wb") as file:
+                np.savez(file, **arrays)
+            os.replace(temporary, path)
+        except BaseException:
+            pathlib.Path(temporary).unlink(missing_ok=True)
+            raise
+
+    @classmethod
+    def load(cls, path) -> NGnet:
+        """Reads a network written by `save`; a bad file raises ValueError naming it."""
+        path = pathlib.Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                arrays = {key: archive[key] for key in archive.files}
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+            raise ValueError(f"{path}: not a readable .npz file ({error})") from None
+        kind = str(arrays.get("kind", ""))
+        if kind != _KIND:
+            raise ValueError(f"{path}: holds {kind or 'no kind'}, not an NGnet")
+        version = int(arrays.get("format_version", -1))
+        if version != FORMAT_VERSION:
+            raise ValueError(f"{path}: NGnet format version {version}; this emrl reads "
+                             f"{FORMAT_VERSION}")
+        try:
+            return cls.from_state_dict(arrays)
+        except (KeyError, ValueError, np.linalg.LinAlgError) as error:
+            raise ValueError(f"{path}: broken NGnet state ({error})") from None

@@ -1,0 +1,252 @@
+"""NGnet and on-line EM, eq. (1)-(9), on their own: recovery, approximation, stability."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from emrl.ngnet import NGnet, NGnetConfig
+
+# A known stochastic NGnet (2): N = 2, D = 1, three well-separated units.
+TRUE_MEANS = np.array([[-2.0, 0.0], [2.0, 1.0], [0.0, -2.5]])
+TRUE_STDS = np.array([[0.5, 0.3], [0.4, 0.6], [0.3, 0.3]])
+TRUE_REGRESSORS = np.array([[[1.0, -0.5, 0.3]], [[-0.8, 0.2, 1.0]], [[0.4, 1.2, -0.7]]])
+TRUE_VARIANCES = np.array([0.01, 0.02, 0.005])
+
+
+def sample_true_ngnet(rng, size):
+    """Complete events (x, y, i) of the stochastic NGnet (2), uniform unit choice."""
+    units = rng.integers(0, 3, size)
+    x = TRUE_MEANS[units] + TRUE_STDS[units] * rng.standard_normal((size, 2))
+    xt = np.concatenate([x, np.ones((size, 1))], axis=1)
+    y = np.einsum("tdk,tk->td", TRUE_REGRESSORS[units], xt)
+    y += np.sqrt(TRUE_VARIANCES[units])[:, None] * rng.standard_normal((size, 1))
+    return x, y
+
+
+def started_net(config):
+    """Three units near (not at) the true ones, predicting zero."""
+    net = NGnet(2, 1, config)
+    for mean in TRUE_MEANS + 0.3:
+        net.add_unit(mean, [0.0], width=0.8, variance=1.0)
+    return net
+
+
+def assert_matches_truth(net, tol_mean, tol_cov, tol_w, tol_var):
+    order = [int(np.argmin(np.linalg.norm(net.means - m, axis=1))) for m in TRUE_MEANS]
+    assert sorted(order) == [0, 1, 2]
+    np.testing.assert_allclose(net.means[order], TRUE_MEANS, atol=tol_mean)
+    true_covariances = np.stack([np.diag(s**2) for s in TRUE_STDS])
+    np.testing.assert_allclose(net.covariances[order], true_covariances, atol=tol_cov)
+    np.testing.assert_allclose(net.regressors[order], TRUE_REGRESSORS, atol=tol_w)
+    np.testing.assert_allclose(net.variances[order], TRUE_VARIANCES, rtol=tol_var)
+
+
+def test_batch_em_recovers_a_known_ngnet():
+    x, y = sample_true_ngnet(np.random.default_rng(0), 20_000)
+    net = started_net(NGnetConfig(ridge=1e-6)).fit(x, y, n_iter=200)
+    assert_matches_truth(net, tol_mean=0.02, tol_cov=0.01, tol_w=0.03, tol_var=0.1)
+
+
+def test_online_em_converges_to_batch_em_on_the_same_stream():
+    """With lambda(t) -> 1 the on-line estimates approach batch EM's as the stream grows."""
+    config = NGnetConfig(ridge=1e-6, discount_a=0.9999, discount_b=1.0)
+    gaps = []
+    for size in (5000, 20_000):
+        x, y = sample_true_ngnet(np.random.default_rng(1), size)
+        batch = started_net(config).fit(x, y, n_iter=200)
+        online = started_net(config).partial_fit(x, y, manage_units=False)
+        assert online.n_units == 3
+        gaps.append(np.abs(online.variances - batch.variances).max())
+    # At 20,000 samples (what remains is the transient of the first posteriors, ~1/T):
+    np.testing.assert_allclose(online.means, batch.means, atol=0.002)
+    np.testing.assert_allclose(online.covariances, batch.covariances, atol=0.002)
+    np.testing.assert_allclose(online.regressors, batch.regressors, atol=0.005)
+    np.testing.assert_allclose(online.variances, batch.variances, atol=0.003)
+    assert gaps[1] < 0.5 * gaps[0]
+    assert_matches_truth(online, tol_mean=0.03, tol_cov=0.015, tol_w=0.05, tol_var=0.4)
+
+
+def test_sin_from_one_unit_with_production():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-np.pi, np.pi, (5000, 1))
+    net = NGnet(1, 1, NGnetConfig(init_width=0.3)).partial_fit(x, np.sin(x))
+    grid = np.linspace(-np.pi, np.pi, 400)[:, None]
+    rmse = np.sqrt(np.mean((net.predict(grid) - np.sin(grid)) ** 2))
+    assert rmse < 0.05
+    assert 5 <= net.n_units <= 20
+
+
+def test_smooth_surface_from_one_unit_with_production():
+    rng = np.random.default_rng(3)
+
+    def surface(x):
+        return (np.sin(x[:, 0]) * np.cos(0.5 * x[:, 1]))[:, None]
+
+    x = rng.uniform(-2.0, 2.0, (20_000, 2))
+    net = NGnet(2, 1, NGnetConfig(init_width=0.5)).partial_fit(x, surface(x))
+    grid = np.stack(np.meshgrid(np.linspace(-1.9, 1.9, 30), np.linspace(-1.9, 1.9, 30)),
+                    axis=-1).reshape(-1, 2)
+    rmse = np.sqrt(np.mean((net.predict(grid) - surface(grid)) ** 2))
+    assert rmse < 0.06
+    assert 8 <= net.n_units <= 60
+
+
+def test_sampling_matches_conditional_mean_and_mixture_variance():
+    x, y = sample_true_ngnet(np.random.default_rng(4), 5000)
+    net = started_net(NGnetConfig()).fit(x, y, n_iter=50)
+    rng = np.random.default_rng(5)
+    for point in ([-1.0, 0.5], [0.9, 0.4], [0.0, -2.0]):   # between units and at one
+        xs = np.tile(point, (40_000, 1))
+        draws = net.sample(xs, rng)[:, 0]
+        weights = np.exp(net.log_unit_weights(xs[:1]))[0]
+        unit_means = net.regressors[:, 0, :] @ np.append(point, 1.0)
+        mean = weights @ unit_means
+        variance = weights @ (net.variances + unit_means**2) - mean**2
+        assert net.predict(xs[:1])[0, 0] == pytest.approx(mean)
+        assert net.expected_output(xs[:1])[0, 0] == pytest.approx(mean)
+        assert draws.mean() == pytest.approx(mean, abs=4 * np.sqrt(variance / xs.shape[0]))
+        assert draws.var() == pytest.approx(variance, rel=0.05)
+
+
+def test_log_conditional_is_a_density():
+    x, y = sample_true_ngnet(np.random.default_rng(6), 3000)
+    net = started_net(NGnetConfig()).fit(x, y, n_iter=30)
+    ys = np.linspace(-8, 8, 4001)[:, None]
+    xs = np.tile([0.5, 0.5], (ys.shape[0], 1))
+    density = np.exp(net.log_conditional(xs, ys))
+    assert np.sum(density) * (ys[1, 0] - ys[0, 0]) == pytest.approx(1.0, abs=1e-3)
+    posterior = net.posterior(x[:10], y[:10])
+    np.testing.assert_allclose(posterior.sum(axis=1), 1.0)
+
+
+def test_weight_two_is_a_doubled_posterior_and_weight_zero_changes_nothing():
+    x, y = sample_true_ngnet(np.random.default_rng(7), 500)
+    net = started_net(NGnetConfig()).partial_fit(x, y, manage_units=False)
+    before = net.state_dict()
+    sample_x, sample_y = np.array([-1.8, 0.2]), np.array([0.1])
+    net.partial_fit(sample_x, sample_y, weight=0.0)
+    for key, value in net.state_dict().items():
+        np.testing.assert_array_equal(value, before[key])
+
+    posterior = net.posterior(sample_x, sample_y)[0]
+    discount = net._next_discount()
+    eta = 1.0 / (1.0 + discount / net.eta)
+    xt = np.append(sample_x, 1.0)
+    feature = np.concatenate([np.outer(xt, xt).ravel(), np.outer(sample_y, xt).ravel(),
+                              [sample_y @ sample_y]])
+    doubled = 2.0 * posterior[:, None]
+    expected_stats = discount**doubled * before["stats"] + doubled * feature
+    expected_usage = (1 - eta) * before["usage"] + eta * doubled[:, 0]
+    net.partial_fit(sample_x, sample_y, weight=2.0, manage_units=False)
+    np.testing.assert_allclose(net.state_dict()["stats"], expected_stats, rtol=1e-12)
+    np.testing.assert_allclose(net.usage, expected_usage, rtol=1e-12)
+    assert net.eta == pytest.approx(eta) and net.t == before["t"] + 1
+
+
+def test_huge_weights_stay_finite():
+    x, y = sample_true_ngnet(np.random.default_rng(8), 200)
+    net = started_net(NGnetConfig()).partial_fit(x, y, weight=np.full(200, 1e12),
+                                                  manage_units=False)
+    assert np.all(np.isfinite(net.predict(x)))
+
+
+def test_stability_soak_moving_regions_starved_units_and_a_line():
+    """10^5 updates: regions visited in turn (others starve), then points on a line in 2-D."""
+    rng = np.random.default_rng(9)
+    config = NGnetConfig(init_width=0.4, max_discount=0.999, min_variance=1e-6, max_units=60)
+    net = NGnet(2, 1, config)
+    centres = np.array([[-3.0, -3.0], [3.0, 3.0], [-3.0, 3.0], [3.0, -3.0]])
+    for block in range(20):
+        n = 5000
+        if block % 5 == 4:  # near-singular inputs: points on a line
+            s = rng.uniform(-4, 4, n)
+            x = np.stack([s, 0.5 * s + 1e-9 * rng.standard_normal(n)], axis=1)
+        else:
+            x = centres[block % 4] + 0.7 * rng.standard_normal((n, 2))
+        y = np.sin(x[:, :1]) + 0.1 * x[:, 1:] ** 2
+        net.partial_fit(x, y)
+        assert np.all(np.isfinite(net.state_dict()["stats"]))
+        assert np.all(np.linalg.eigvalsh(net.covariances) > 0)
+        assert np.all(net.variances >= config.min_variance)
+        assert 1 <= net.n_units <= config.max_units
+    assert net.t == 100_000
+    assert net.eta >= 1 - config.max_discount - 1e-9
+    # What was learned in the first region survives 95,000 updates elsewhere.
+    probe = centres[0] + 0.3 * rng.standard_normal((200, 2))
+    error = net.predict(probe) - (np.sin(probe[:, :1]) + 0.1 * probe[:, 1:] ** 2)
+    assert np.sqrt(np.mean(error**2)) < 0.3
+
+
+def test_production_respects_max_units_and_deletion_removes_starved_units():
+    net = NGnet(1, 1, NGnetConfig(init_width=0.1, max_units=4))
+    net.partial_fit(np.linspace(-5, 5, 50)[:, None], np.zeros((50, 1)))
+    assert net.n_units == 4
+    config = NGnetConfig(init_width=0.3, delete_count=0.01, max_discount=0.99)
+    net = NGnet(1, 1, config)
+    net.add_unit([0.0], [0.0])
+    net.add_unit([3.0], [0.0])  # explains nothing of what follows
+    net.partial_fit(np.zeros((500, 1)), np.zeros((500, 1)), manage_units=False)
+    assert net.n_units == 2
+    net.partial_fit(np.zeros((500, 1)), np.zeros((500, 1)))
+    assert net.n_units == 1 and abs(net.means[0, 0]) < 0.1
+    disabled = NGnet(1, 1, dataclasses.replace(config, delete_count=0.0))
+    disabled.add_unit([0.0], [0.0])
+    disabled.add_unit([3.0], [0.0])
+    disabled.partial_fit(np.zeros((1000, 1)), np.zeros((1000, 1)))
+    assert disabled.n_units == 2
+    np.testing.assert_allclose(disabled.means[1], [3.0])  # a starved unit is not overwritten
+
+
+def test_save_load_round_trip(tmp_path):
+    x, y = sample_true_ngnet(np.random.default_rng(10), 2000)
+    net = NGnet(2, 1, NGnetConfig(init_width=(0.5, 0.3))).partial_fit(x, y)
+    net.save(tmp_path / "net.npz")
+    loaded = NGnet.load(tmp_path / "net.npz")
+    np.testing.assert_array_equal(loaded.predict(x), net.predict(x))
+    assert loaded.config == net.config and loaded.t == net.t and loaded.eta == net.eta
+    net.partial_fit(x[:100], y[:100])
+    loaded.partial_fit(x[:100], y[:100])
+    np.testing.assert_array_equal(loaded.predict(x), net.predict(x))
+
+
+def test_load_rejects_bad_files(tmp_path):
+    net = NGnet(1, 1)
+    net.add_unit([0.0], [1.0])
+    good = tmp_path / "good.npz"
+    net.save(good)
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(good.read_bytes()[:100])
+    with pytest.raises(ValueError, match="truncated.npz: not a readable"):
+        NGnet.load(truncated)
+    other = tmp_path / "other.npz"
+    np.savez(other, kind=np.array("something"))
+    with pytest.raises(ValueError, match="not an NGnet"):
+        NGnet.load(other)
+    newer = tmp_path / "newer.npz"
+    arrays = dict(np.load(good))
+    arrays["format_version"] = np.array(99)
+    np.savez(newer, **arrays)
+    with pytest.raises(ValueError, match="format version 99"):
+        NGnet.load(newer)
+
+
+@pytest.mark.parametrize("field,value", [("init_width", -1.0), ("discount_a", 1.0),
+                                         ("max_discount", 0.0), ("max_units", 0),
+                                         ("ridge", -1.0), ("initial_eta", 2.0)])
+def test_config_rejects_out_of_range_values_by_name(field, value):
+    with pytest.raises(ValueError, match=f"NGnetConfig.{field}"):
+        dataclasses.replace(NGnetConfig(), **{field: value})
+
+
+def test_bad_shapes_and_values_raise():
+    net = NGnet(2, 1)
+    with pytest.raises(ValueError, match="no units"):
+        net.predict(np.zeros((1, 2)))
+    net.add_unit([0.0, 0.0], [0.0])
+    with pytest.raises(ValueError, match="shape"):
+        net.predict(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="non-negative"):
+        net.partial_fit([0.0, 0.0], [0.0], weight=-1.0)
+    with pytest.raises(ValueError, match="finite"):
+        net.partial_fit([np.nan, 0.0], [0.0])
