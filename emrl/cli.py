@@ -29,7 +29,37 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--strobe", type=pathlib.Path,
                         help="stroboscope PNG path; writes PATH (time strip) and PATH-ghosts.png")
     render.add_argument("--plot", type=pathlib.Path, help="time-series PNG path")
+
+    train = commands.add_parser("train", help="train the on-line EM actor-critic; write a run folder")
+    train.add_argument("domain")
+    train.add_argument("task")
+    train.add_argument("--episodes", type=_positive_int, default=30)
+    train.add_argument("--seed", type=_non_negative_int, default=0)
+    train.add_argument("--out", type=pathlib.Path, required=True, help="run folder to write")
+    train.add_argument("--actor", choices=("softmax", "gradient"), default="softmax")
+    train.add_argument("--critic", choices=("best", "faithful"), default="best")
+    train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a config value, e.g. temperature=0.3 (repeatable)")
+    train.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
+    train.add_argument("--no-media", action="store_true", help="skip the video and pictures")
+
+    evaluate = commands.add_parser("evaluate", help="evaluate a run folder's deterministic actor")
+    evaluate.add_argument("run", type=pathlib.Path, help="run folder (or its agent.npz)")
     return parser
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be at least 0, got {value}")
+    return value
 
 
 def _tasks(args) -> None:
@@ -49,7 +79,49 @@ def _render(args) -> None:
         print(path)
 
 
-_COMMANDS = {"tasks": _tasks, "render": _render}
+def _overrides(items: list[str]) -> dict[str, str]:
+    overrides = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set takes KEY=VALUE, got {item!r}")
+        overrides[key] = value
+    return overrides
+
+
+def _train(args) -> None:
+    from emrl import config, run
+
+    resolved = config.with_overrides(
+        config.default_config(args.domain, args.task, actor=args.actor, critic=args.critic),
+        _overrides(args.set))
+    run.prepare_run_folder(args.out, overwrite=args.overwrite)
+    from tqdm import tqdm
+
+    with tqdm(total=args.episodes, unit="episode", desc=f"{args.domain}.{args.task}") as bar:
+        def progress(row):
+            bar.set_postfix(ret=f"{row['train_return']:.0f}",
+                            success=f"{row['success_fraction']:.2f}",
+                            units=f"{row['critic_units']}/{row['actor_units']}")
+            bar.update()
+
+        rows = run.train(resolved, args.seed, args.episodes, args.out, progress=progress,
+                         media=not args.no_media)
+    solved = run.episodes_to_success(rows)
+    print(f"solved at episode {solved}" if solved else f"not solved in {args.episodes} episodes")
+    for path in sorted(args.out.iterdir()):
+        print(path)
+
+
+def _evaluate(args) -> None:
+    from emrl import run
+
+    result = run.evaluate_run(args.run)
+    for key, value in result.items():
+        print(f"{key}: {value}")
+
+
+_COMMANDS = {"tasks": _tasks, "render": _render, "train": _train, "evaluate": _evaluate}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -133,8 +133,11 @@ class NGnet:
             raise ValueError(f"input_dim and output_dim must be >= 1; got {input_dim}, {output_dim}")
         self.config = config or NGnetConfig()
         self.input_dim, self.output_dim = int(input_dim), int(output_dim)
-        widths = np.broadcast_to(np.asarray(self.config.init_width, float), (self.input_dim,))
-        self._init_width = widths.copy()
+        widths = np.atleast_1d(np.asarray(self.config.init_width, float))
+        if widths.size not in (1, self.input_dim):
+            raise ValueError(f"NGnetConfig.init_width has {widths.size} values for "
+                             f"{self.input_dim} inputs")
+        self._init_width = np.broadcast_to(widths, (self.input_dim,)).copy()
         k, d = self.input_dim + 1, self.output_dim
         self._k = k
         # Packed discounted statistics per unit: <<x~ x~'>> (K*K), <<y x~'>> (D*K), <<|y|^2>> (1).

@@ -88,5 +88,10 @@ class Balance(base.Task):
 
     def get_reward(self, physics: Physics) -> float:
         """exp(-|q|^2/nu1 - |qdot|^2/nu2) of the state after the step."""
-        q, qdot = physics.angles(), physics.velocities()
-        return float(np.exp(-q @ q / self.nu1 - qdot @ qdot / self.nu2))
+        return float(self.reward_of_states(physics.angles(), physics.velocities()))
+
+    def reward_of_states(self, angles, velocities) -> np.ndarray:
+        """The reward of states given as arrays of wrapped angles and velocities (..., 2)."""
+        angles, velocities = np.asarray(angles), np.asarray(velocities)
+        return np.exp(-(angles**2).sum(axis=-1) / self.nu1
+                      - (velocities**2).sum(axis=-1) / self.nu2)

@@ -73,21 +73,23 @@ class PendulumSwingUp:
         self.mgl = mass * gravity * length
         self.gain = _upright_gain(physics, n_sub_steps, _PENDULUM_Q, _PENDULUM_R)
 
-    def energy(self, angle: float, velocity: float) -> float:
+    def energy(self, angle, velocity):
         """Mechanical energy, zero at rest upright."""
         return 0.5 * self.inertia * velocity**2 + self.mgl * (np.cos(angle) - 1.0)
 
+    def batch(self, observations: np.ndarray) -> np.ndarray:
+        """Torques (B, 1) for observation vectors (B, 2) of (angle, velocity)."""
+        angle, velocity = observations[:, 0], observations[:, 1]
+        balance = -(np.stack([angle, velocity], axis=1) @ self.gain.T)[:, 0]
+        direction = np.where(velocity != 0.0, np.sign(velocity), 1.0)
+        pump = -self.umax * direction * np.sign(self.energy(angle, velocity))
+        torque = np.where(np.abs(angle) < _CATCH_ANGLE, balance, pump)
+        return np.clip(torque, -self.umax, self.umax)[:, None]
+
     def __call__(self, observation) -> np.ndarray:
         """Returns the torque for a `pendulum.swingup` observation."""
-        angle, velocity = float(observation["angle"][0]), float(observation["velocity"][0])
-        if abs(angle) < _CATCH_ANGLE:
-            torque = -(self.gain @ np.array([angle, velocity]))[0]
-        else:
-            direction = np.sign(velocity) if velocity != 0.0 else 1.0
-            torque = -self.umax * direction * np.sign(self.energy(angle, velocity))
-            if self.energy(angle, velocity) == 0.0:
-                torque = 0.0
-        return np.array([np.clip(torque, -self.umax, self.umax)])
+        vector = np.array([[observation["angle"][0], observation["velocity"][0]]])
+        return self.batch(vector)[0]
 
 
 class AcrobotLQR:
@@ -100,10 +102,14 @@ class AcrobotLQR:
         self.umax = physics.torque_limit()
         self.gain = _upright_gain(physics, n_sub_steps, _ACROBOT_Q, _ACROBOT_R)
 
+    def batch(self, observations: np.ndarray) -> np.ndarray:
+        """Torques (B, 1) for observation vectors (B, 4) of (angles, velocities)."""
+        return np.clip(-(observations @ self.gain.T), -self.umax, self.umax)
+
     def __call__(self, observation) -> np.ndarray:
         """Returns the elbow torque for an `acrobot.balance` observation."""
         state = np.concatenate([observation["angles"], observation["velocities"]])
-        return np.clip(-(self.gain @ state), -self.umax, self.umax)
+        return self.batch(state[None])[0]
 
 
 def zero_policy(env):

@@ -12,8 +12,8 @@ from suite import common
 _DEFAULT_TIME_LIMIT = 7.0  # seconds, the paper's episode length
 # Reward (23) widths; the paper does not give them. Chosen here: the reward falls to
 # 1/e at |q| = 1 rad or |qdot| = sqrt(10) rad/s.
-_DEFAULT_NU1 = 1.0
-_DEFAULT_NU2 = 10.0
+_DEFAULT_NU1 = 4.0
+_DEFAULT_NU2 = 40.0
 # "Released from the vicinity of the upright position": q ~ U(-0.3, 0.3) rad, still.
 _NEAR_UPRIGHT_ANGLE = 0.3
 # init="uniform": q ~ U(-pi, pi), qdot ~ U(-2, 2) rad/s.
@@ -98,5 +98,10 @@ class SwingUp(base.Task):
 
     def get_reward(self, physics: Physics) -> float:
         """Reward (23) of the state after the step."""
-        q, qdot = physics.angle(), physics.angular_velocity()
-        return float(np.exp(-q**2 / self.nu1 - qdot**2 / self.nu2))
+        return float(self.reward_of_states(physics.angle(), physics.angular_velocity()))
+
+    def reward_of_states(self, angle, velocity) -> np.ndarray:
+        """Reward (23) of states given as arrays of wrapped angles and velocities (..., 1)."""
+        angle, velocity = np.asarray(angle), np.asarray(velocity)
+        return np.exp(-angle**2 / self.nu1 - velocity**2 / self.nu2).reshape(
+            angle.shape[:-1] if angle.ndim else ())

@@ -3,6 +3,7 @@
 import dataclasses
 from typing import Callable
 
+import mujoco
 import numpy as np
 from dm_control.rl import control
 
@@ -60,3 +61,46 @@ def settle_time(trajectory: Trajectory, angle: float, velocity: float) -> float:
     if not outside.any():
         return 0.0
     return float(trajectory.times[np.flatnonzero(outside)[-1] + 1] - trajectory.times[0])
+
+
+def episode_steps(env: control.Environment) -> int:
+    """Control steps in one episode of `env` (its time limit over its control step)."""
+    return int(round(env._step_limit))  # dm_control keeps it private; it is fixed at load
+
+
+def observation_vector(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+    """The flat observation of the suite's hinge-joint tasks: wrapped angles, then velocities."""
+    return np.concatenate([wrap_angle(qpos), qvel], axis=-1)
+
+
+def batch_rollout(env: control.Environment, policy: Callable[[np.ndarray], np.ndarray],
+                  qpos0: np.ndarray, qvel0: np.ndarray, n_steps: int) -> dict[str, np.ndarray]:
+    """Runs a batch policy from B initial states on copies of `env`'s model, raw MuJoCo.
+
+    `policy` maps observation vectors (B, nq + nv) (see `observation_vector`) to actions
+    (B, nu); each action is clipped to the actuator range and held for one control step.
+    Returns "qpos" (B, n_steps + 1, nq), "qvel", "actions" (B, n_steps, nu) and "rewards"
+    (B, n_steps), the task's reward of each state after its step.
+    """
+    physics = env.physics
+    model = physics.model.ptr
+    n_sub_steps = int(round(env.control_timestep() / physics.timestep()))
+    low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
+    batch = qpos0.shape[0]
+    datas = [mujoco.MjData(model) for _ in range(batch)]
+    qpos = np.empty((batch, n_steps + 1, model.nq))
+    qvel = np.empty((batch, n_steps + 1, model.nv))
+    actions = np.empty((batch, n_steps, model.nu))
+    qpos[:, 0], qvel[:, 0] = qpos0, qvel0
+    for data, q, v in zip(datas, qpos0, qvel0):
+        data.qpos[:], data.qvel[:] = q, v
+    for step in range(n_steps):
+        action = np.clip(policy(observation_vector(qpos[:, step], qvel[:, step])), low, high)
+        actions[:, step] = action
+        for b, data in enumerate(datas):
+            data.ctrl[:] = action[b]
+            for _ in range(n_sub_steps):
+                mujoco.mj_step(model, data)
+            qpos[b, step + 1], qvel[b, step + 1] = data.qpos, data.qvel
+    rewards = env.task.reward_of_states(wrap_angle(qpos[:, 1:]), qvel[:, 1:])
+    return {"qpos": qpos, "qvel": qvel, "actions": actions, "rewards": rewards}

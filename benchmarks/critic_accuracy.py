@@ -1,0 +1,47 @@
+"""The critic against Monte-Carlo Q of a fixed policy, per variant (issue: critic accuracy).
+
+    python benchmarks/critic_accuracy.py [--episodes 10] [--seeds 2] [--variants a,b]
+
+Prints, per variant, after each episode: correlation and RMSE of the critic's Q with
+Monte-Carlo Q at fixed test pairs (x, u), and the fraction of test states where the slope
+Q(x, +umax/2) - Q(x, -umax/2) has the Monte-Carlo sign, with the ratio of mean slope sizes.
+The protocol is in emrl/critic_benchmark.py.
+"""
+
+import argparse
+
+import numpy as np
+
+from emrl import critic_benchmark as cb
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--variants", default=",".join(cb.VARIANTS))
+    parser.add_argument("--show", default="1,3,5,10", help="episodes to print")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a config override for every variant (repeatable)")
+    args = parser.parse_args()
+    show = [int(e) for e in args.show.split(",") if int(e) <= args.episodes]
+    tests_by_hold = {}
+    print(f"behaviour: reference controller + N(0, {cb.BEHAVIOUR_NOISE}^2) noise; "
+          f"{cb.MC_ROLLOUTS} Monte-Carlo rollouts per value; mean over {args.seeds} seeds")
+    print(f"{'variant':<26} {'ep':>3} {'corr':>6} {'rmse':>6} {'sign':>6} {'|dQ/du| ratio':>13}")
+    for name in args.variants.split(","):
+        extra = dict(item.split("=", 1) for item in args.set)
+        config = cb.variant_config({**cb.VARIANTS[name], **extra})
+        if config.hold not in tests_by_hold:
+            tests_by_hold[config.hold] = cb.make_test_set(config, 40, 40, seed=1000)
+        runs = [cb.evaluate_variant(config, args.episodes, seed=seed,
+                                    tests=tests_by_hold[config.hold])
+                for seed in range(args.seeds)]
+        for episode in show:
+            mean = {key: np.mean([run[episode - 1][key] for run in runs]) for key in runs[0][0]}
+            print(f"{name:<26} {episode:>3} {mean['correlation']:>6.2f} {mean['rmse']:>6.2f} "
+                  f"{mean['slope_sign']:>6.2f} {mean['slope_ratio']:>13.2f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,111 @@
+"""Actors: the stochastic soft-max NGnet (Sec. III-C) and the previous Q-gradient method."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from emrl.config import AgentConfig
+from emrl.critic import Critic
+from emrl.ngnet import NGnet
+
+_FIRST_UNIT_WIDTH = 1.0  # width of the initial actor's single unit, in scaled inputs
+
+
+class _NGnetActor:
+    """Shared parts: an NGnet on scaled states giving the torque, started as one wide unit."""
+
+    def __init__(self, config: AgentConfig, torque_limit: float):
+        self.config = config
+        self.state_scale = np.asarray(config.state_scale, dtype=float)
+        self.torque_limit = float(torque_limit)
+        self.net = NGnet(self.state_scale.size, 1, config.actor_net)
+        variance = config.initial_exploration**2
+        if config.actor_grid:  # units tiling the scaled state box [-1, 1]^S
+            axes = [np.linspace(-1.0, 1.0, config.actor_grid)] * self.state_scale.size
+            for centre in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(
+                    -1, self.state_scale.size):
+                self.net.add_unit(centre, [0.0], variance=variance)
+        else:
+            self.net.add_unit(np.zeros(self.state_scale.size), [0.0], width=_FIRST_UNIT_WIDTH,
+                              variance=variance)
+
+    def _inputs(self, states: np.ndarray) -> np.ndarray:
+        return np.atleast_2d(states) / self.state_scale
+
+    def deterministic(self, states: np.ndarray) -> np.ndarray:
+        """Omega(x): the expected output E[u | x], clipped to the torque limit; (T,)."""
+        u = self.net.predict(self._inputs(states))[:, 0]
+        return np.clip(u, -self.torque_limit, self.torque_limit)
+
+    def nets(self) -> dict[str, NGnet]:
+        """The actor's network by name, for saving."""
+        return {"actor": self.net}
+
+
+class SoftmaxActor(_NGnetActor):
+    """Stochastic NGnet actor fitted to the soft-max policy pi(u|x) ~ exp(Q(x, u)/T) (14)."""
+
+    def act(self, state: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+        """A unit i ~ P(i|x), then u ~ P(u|x, i) (III-D 1-1); returns (clipped u, log P(u|x))."""
+        x = self._inputs(state)
+        u = float(self.net.sample(x, rng)[0, 0])
+        return (float(np.clip(u, -self.torque_limit, self.torque_limit)),
+                float(self.net.log_conditional(x, [[u]])[0]))
+
+    def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
+              critic: Critic, rng: np.random.Generator) -> dict[str, float]:
+        """Modified on-line EM (22) on the saved trajectory; returns weight diagnostics.
+
+        "importance": the E-step weight (20b), h = P(i|x,u) exp(Q(x,u)/T) / P(u|x,theta_0),
+        in the log domain, clipped at `max_log_weight` above its mean and scaled to mean 1.
+        "quadrature": the expectation over u of (18) by quadrature at each visited state:
+        samples (x, u_j) on a grid of u with weights pi(u_j|x), normalised per state.
+        """
+        cfg = self.config
+        inputs = self._inputs(states)
+        if cfg.actor_fit == "importance":
+            log_w = critic.q(states, actions) / cfg.temperature - behaviour_log_density  # (20b)
+            log_w = np.minimum(log_w - log_w.mean(), cfg.max_log_weight)
+            weights = np.exp(log_w - log_w.max())
+            weights *= weights.size / weights.sum()
+            xs, us = inputs, np.asarray(actions, dtype=float).reshape(-1, 1)
+        else:
+            grid = np.linspace(-self.torque_limit, self.torque_limit, cfg.quadrature_points)
+            log_pi = critic.q_grid(states, grid) / cfg.temperature
+            log_pi -= log_pi.max(axis=1, keepdims=True)
+            pi = np.exp(log_pi)
+            weights = (pi / pi.sum(axis=1, keepdims=True)).reshape(-1)
+            xs = np.repeat(inputs, grid.size, axis=0)
+            us = np.tile(grid, inputs.shape[0])[:, None]
+        effective = weights.sum() ** 2 / (weights**2).sum() / weights.size
+        for _ in range(cfg.actor_sweeps):
+            order = rng.permutation(weights.size)
+            self.net.partial_fit(xs[order], us[order], weight=weights[order])  # (22)
+        return {"actor_weight_ess": float(effective)}
+
+
+class GradientActor(_NGnetActor):
+    """The previous method: a deterministic NGnet trained toward u + step * dQ/du."""
+
+    def act(self, state: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+        """Omega(x) plus Gaussian exploration noise, clipped; returns (u, log density)."""
+        mean = float(self.deterministic(state)[0])
+        noise = self.config.gradient_noise
+        u = mean + noise * rng.standard_normal()
+        log_density = -0.5 * ((u - mean) / noise) ** 2 - np.log(noise * np.sqrt(2 * np.pi))
+        return float(np.clip(u, -self.torque_limit, self.torque_limit)), float(log_density)
+
+    def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
+              critic: Critic, rng: np.random.Generator) -> dict[str, float]:
+        """On-line EM toward the Q-ascent targets at the saved states."""
+        current = self.deterministic(states)
+        targets = current + self.config.gradient_step * critic.action_gradient(states, current)
+        targets = np.clip(targets, -self.torque_limit, self.torque_limit)
+        order = rng.permutation(targets.size)
+        self.net.partial_fit(self._inputs(states)[order], targets[order, None])
+        return {"actor_weight_ess": 1.0}
+
+
+def make_actor(config: AgentConfig, torque_limit: float) -> SoftmaxActor | GradientActor:
+    """The actor the config names."""
+    return (SoftmaxActor if config.actor == "softmax" else GradientActor)(config, torque_limit)

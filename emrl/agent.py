@@ -1,0 +1,104 @@
+"""The actor-critic of Sec. III-D: act and learn the critic in an episode, then the actor."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+from emrl.actor import make_actor
+from emrl.config import AgentConfig
+from emrl.critic import Critic, lambda_returns
+from emrl.ngnet import NGnet
+
+
+@dataclasses.dataclass
+class Episode:
+    """The saved trajectory X of one episode, at decision steps (each action held `hold`)."""
+
+    states: list = dataclasses.field(default_factory=list)  # x(t), one more than actions
+    actions: list = dataclasses.field(default_factory=list)
+    log_densities: list = dataclasses.field(default_factory=list)  # log P(u|x, theta_0)
+    rewards: list = dataclasses.field(default_factory=list)  # discounted within the hold
+    discounts: list = dataclasses.field(default_factory=list)  # gamma^(steps held)
+    step_rewards: list = dataclasses.field(default_factory=list)  # every 0.01 s reward
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The trajectory as arrays."""
+        return {"states": np.array(self.states), "actions": np.array(self.actions),
+                "log_densities": np.array(self.log_densities),
+                "rewards": np.array(self.rewards), "discounts": np.array(self.discounts)}
+
+
+class Agent:
+    """On-line EM actor-critic: a critic NGnet for Q and an NGnet actor."""
+
+    def __init__(self, config: AgentConfig, torque_limit: float):
+        """A fresh agent: an empty critic and a one-unit actor of wide exploration."""
+        self.config = config
+        self.torque_limit = float(torque_limit)
+        self.critic = Critic(config, torque_limit)
+        self.actor = make_actor(config, torque_limit)
+
+    def act(self, state: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+        """A stochastic action and its log density under the current actor (III-D 1-1)."""
+        return self.actor.act(state, rng)
+
+    def deterministic_policy(self, states: np.ndarray) -> np.ndarray:
+        """The deterministic actor Omega(x) for a batch of states, (T, 1)."""
+        return self.actor.deterministic(states)[:, None]
+
+    def critic_step(self, state, action, reward, discount, next_state) -> None:
+        """On-line critic learning at one decision step (III-D 1-3), target (13)."""
+        self.critic.step(state, action, reward, discount, next_state, self.actor.deterministic)
+
+    def learn_episode(self, episode: Episode, rng: np.random.Generator) -> dict[str, float]:
+        """After an episode: critic replay with lambda-returns, then actor learning (III-D 2)."""
+        data = episode.arrays()
+        self.critic.replay(data, self.actor.deterministic, rng)
+        diagnostics = critic_diagnostics(self.critic, data)
+        diagnostics.update(self.actor.learn(data["states"][:-1], data["actions"],
+                                            data["log_densities"], self.critic, rng))
+        return diagnostics
+
+    # ----------------------------------------------------------------- files
+    def nets(self) -> dict[str, NGnet]:
+        """All networks of the agent by name."""
+        return {**self.critic.nets(), **self.actor.nets()}
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """The agent's networks as flat arrays, keys "name/field"."""
+        arrays = {}
+        for name, net in self.nets().items():
+            for key, value in net.state_dict().items():
+                arrays[f"{name}/{key}"] = value
+        arrays["agent_config"] = np.array(self.config.to_json())
+        arrays["torque_limit"] = np.array(self.torque_limit)
+        return arrays
+
+    @classmethod
+    def from_state_arrays(cls, arrays: dict[str, np.ndarray]) -> Agent:
+        """Inverse of `state_arrays`."""
+        config = AgentConfig.from_dict(json.loads(str(arrays["agent_config"])))
+        agent = cls(config, float(arrays["torque_limit"]))
+        for name, net in agent.nets().items():
+            prefix = f"{name}/"
+            state = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
+            restored = NGnet.from_state_dict(state)
+            owner = agent.critic if name.startswith("critic") else agent.actor
+            attribute = {"critic_q": "q_net", "critic_v": "v_net", "actor": "net"}[name]
+            setattr(owner, attribute, restored)
+        return agent
+
+
+def critic_diagnostics(critic: Critic, data: dict[str, np.ndarray]) -> dict[str, float]:
+    """The critic against the episode's own discounted returns (Monte-Carlo, behaviour policy)."""
+    rewards, discounts = data["rewards"], data["discounts"]
+    returns = lambda_returns(rewards, np.zeros_like(rewards), discounts, 1.0)
+    horizon = int(np.ceil(rewards.size / 2))  # returns of the first half see far enough
+    q = critic.q(data["states"][:horizon], data["actions"][:horizon])
+    spread = np.std(q) * np.std(returns[:horizon])
+    correlation = float(np.corrcoef(q, returns[:horizon])[0, 1]) if spread > 0 else 0.0
+    return {"critic_mc_correlation": correlation,
+            "critic_mc_rmse": float(np.sqrt(np.mean((q - returns[:horizon]) ** 2)))}

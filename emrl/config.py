@@ -1,0 +1,176 @@
+"""One config per run: every constant of the actor-critic, with where its value comes from."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+from emrl.ngnet import NGnetConfig
+
+ACTORS = ("softmax", "gradient")
+CRITICS = ("faithful", "best")
+ACTOR_FITS = ("importance", "quadrature")
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentConfig:
+    """Constants of the on-line EM actor-critic (Sec. III) for one task; validated.
+
+    Sources: [paper] Yoshimoto, Ishii & Sato (2000); [Doya] Doya (2000); [here] chosen in
+    this project, measured by benchmarks/critic_accuracy.py and benchmarks/learning.py.
+    Time is in control steps of 0.01 s unless a name says otherwise.
+    """
+
+    domain: str = "pendulum"
+    task: str = "swingup"
+    actor: str = "softmax"  # [paper] "softmax" (III-C) or "gradient" (the previous method)
+    critic: str = "best"  # "faithful" (13) on-line only, or "best": the measured variant
+    train_init: str = "default"  # training starts: the task's default [paper] or an init of it
+    gamma: float = 0.99  # discount per 0.01 s step; horizon 1 s as Doya's tau = 1 s [Doya]
+    temperature: float = 0.5  # T of the soft-max (14), in Q units [here]
+    hold: int = 10  # steps each sampled action is held; 1 = faithful [here, notes]
+    trace_lambda: float = 0.95  # lambda of the lambda-return critic targets; 0 = (13) [here]
+    replay_sweeps: int = 3  # passes of the critic over the saved episode; 0 = none [here]
+    online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
+    advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
+    actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
+    quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
+    max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
+    actor_sweeps: int = 1  # passes of the modified on-line EM over the episode [here]
+    initial_exploration: float = 2.5  # std of the first actor's u, torque units [here]
+    actor_grid: int = 0  # > 0: the actor starts as this many units per state dimension [here]
+    gradient_step: float = 2.0  # previous method: u target = u + step dQ/du [here]
+    gradient_noise: float = 1.5  # previous method: exploration noise std [here]
+    state_scale: tuple[float, ...] = (3.1416, 8.0)  # inputs divided by this [here]
+    critic_net: NGnetConfig = NGnetConfig(
+        init_width=0.25, init_variance=1.0, prior_samples=1.0, produce_distance=2.0,
+        delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.99,
+        ridge=1e-2, min_variance=1e-4)
+    actor_net: NGnetConfig = NGnetConfig(
+        init_width=0.08, init_variance=1.0, prior_samples=2.0, produce_distance=2.0,
+        delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.998,
+        ridge=1e-2, min_variance=1e-3)
+
+    def __post_init__(self):
+        choices = {"actor": ACTORS, "critic": CRITICS, "actor_fit": ACTOR_FITS}
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {', '.join(allowed)}; "
+                                 f"got {getattr(self, name)!r}")
+        checks = {
+            "gamma": 0 < self.gamma < 1,
+            "temperature": self.temperature > 0,
+            "hold": isinstance(self.hold, int) and self.hold >= 1,
+            "trace_lambda": 0 <= self.trace_lambda <= 1,
+            "replay_sweeps": isinstance(self.replay_sweeps, int) and self.replay_sweeps >= 0,
+            "quadrature_points": isinstance(self.quadrature_points, int)
+            and self.quadrature_points >= 2,
+            "max_log_weight": self.max_log_weight > 0,
+            "actor_sweeps": isinstance(self.actor_sweeps, int) and self.actor_sweeps >= 1,
+            "initial_exploration": self.initial_exploration > 0,
+            "actor_grid": isinstance(self.actor_grid, int) and self.actor_grid >= 0,
+            "gradient_step": self.gradient_step > 0,
+            "gradient_noise": self.gradient_noise >= 0,
+            "state_scale": len(self.state_scale) > 0 and all(s > 0 for s in self.state_scale),
+        }
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(f"{name} is out of range: {getattr(self, name)!r}")
+
+    def to_dict(self) -> dict:
+        """The config as JSON-able values (nested NGnet configs as dicts)."""
+        values = dataclasses.asdict(self)
+        values["state_scale"] = list(self.state_scale)
+        values["critic_net"] = self.critic_net.to_dict()
+        values["actor_net"] = self.actor_net.to_dict()
+        return values
+
+    @classmethod
+    def from_dict(cls, values: dict) -> AgentConfig:
+        """Inverse of `to_dict`; unknown keys raise ValueError."""
+        values = dict(values)
+        unknown = set(values) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
+        if "state_scale" in values:
+            values["state_scale"] = tuple(values["state_scale"])
+        for name in ("critic_net", "actor_net"):
+            if isinstance(values.get(name), dict):
+                values[name] = NGnetConfig.from_dict(values[name])
+        return cls(**values)
+
+    def to_json(self) -> str:
+        """The config as indented JSON."""
+        return json.dumps(self.to_dict(), indent=2)
+
+
+def _faithful(config: AgentConfig) -> AgentConfig:
+    """The paper's critic as written: one-step target (13), on-line only, no hold."""
+    return dataclasses.replace(config, critic="faithful", hold=1, trace_lambda=0.0,
+                               replay_sweeps=0, online_critic=True, advantage_critic=False,
+                               actor_fit="importance")
+
+
+_TASK_DEFAULTS = {
+    ("pendulum", "swingup"): dict(state_scale=(3.1416, 8.0), initial_exploration=2.5, actor_grid=13,
+                                  temperature=0.5, gradient_step=2.0, gradient_noise=1.5),
+    ("acrobot", "balance"): dict(state_scale=(0.3, 0.6, 2.0, 4.0), initial_exploration=3.0,
+                                 temperature=0.5, gradient_step=4.0, gradient_noise=2.0,
+                                 gamma=0.99),
+}
+
+
+def default_config(domain: str, task: str, actor: str = "softmax",
+                   critic: str = "best") -> AgentConfig:
+    """The documented defaults of a task, for the given actor and critic variant."""
+    if (domain, task) not in _TASK_DEFAULTS:
+        valid = ", ".join(f"{d} {t}" for d, t in _TASK_DEFAULTS)
+        raise ValueError(f"no learner config for {domain} {task}; valid: {valid}")
+    config = AgentConfig(domain=domain, task=task, actor=actor, critic="best",
+                         **_TASK_DEFAULTS[(domain, task)])
+    if critic not in CRITICS:
+        raise ValueError(f"critic must be one of {', '.join(CRITICS)}; got {critic!r}")
+    return _faithful(config) if critic == "faithful" else config
+
+
+def _parse_value(text: str, current):
+    """Parses `text` as the type of `current` (bool, int, float, str); "a,b" is a tuple."""
+    if "," in text:
+        return tuple(float(v) for v in text.split(","))
+    if isinstance(current, bool):
+        if text.lower() in ("true", "1", "yes"):
+            return True
+        if text.lower() in ("false", "0", "no"):
+            return False
+        raise ValueError(f"expected true or false, got {text!r}")
+    if isinstance(current, int):
+        return int(text)
+    if isinstance(current, float):
+        return float(text)
+    if isinstance(current, tuple):
+        return tuple(float(v) for v in text.split(","))
+    return text
+
+
+def with_overrides(config: AgentConfig, overrides: dict[str, str]) -> AgentConfig:
+    """Applies `key=value` overrides; `critic_net.ridge` reaches into the nested configs."""
+    values = config.to_dict()
+    for key, text in overrides.items():
+        head, _, tail = key.partition(".")
+        if head not in values or (tail and not isinstance(values[head], dict)) or (
+                isinstance(values[head], dict) and not tail):
+            raise ValueError(f"unknown config key {key!r}")
+        current_obj = getattr(config, head)
+        if tail:
+            if tail not in values[head]:
+                raise ValueError(f"unknown config key {key!r}")
+            current = getattr(current_obj, tail)
+            target = values[head]
+        else:
+            current, target, tail = current_obj, values, head
+        try:
+            target[tail] = _parse_value(text, current)
+        except ValueError as error:
+            raise ValueError(f"bad value for {key}: {error}") from None
+    return AgentConfig.from_dict(values)
+

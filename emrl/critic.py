@@ -1,0 +1,149 @@
+"""The critic (Sec. III-B): NGnets approximating Q(x, u), trained on-line and by replay.
+
+Two forms, chosen by `AgentConfig.advantage_critic`:
+- Q form [paper]: one NGnet on (x, u) trained toward (13), r + gamma Q(x', Omega(x')), on-line
+  at each decision step, and toward lambda-returns over the saved episode in replay.
+- V + A form [here]: Q(x, u) = V(x) + A(x, u). V, an NGnet on x, learns the behaviour's state
+  value (TD(0) on-line, lambda-returns in replay). A, an NGnet on (x, u), learns the one-step
+  advantage R + gamma^k V(x') - V(x): over a held action the plant is deterministic, so this
+  target has no return noise and its slope in u is V's slope along the dynamics (the advantage
+  view of Tallec, Blier & Ollivier 2019, "Making deep Q-learning methods robust to time
+  discretization"; Baird 1994).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import numpy as np
+
+from emrl.config import AgentConfig
+from emrl.ngnet import NGnet
+
+Policy = Callable[[np.ndarray], np.ndarray]  # states (T, S) -> actions (T,)
+
+
+class Critic:
+    """Q(x, u) as one NGnet on (x, u), or V(x) + A(x, u) as two (`advantage_critic`).
+
+    Inputs are scaled: x by `state_scale`, u by the torque limit, so that the NGnet's unit
+    widths are in comparable units.
+    """
+
+    def __init__(self, config: AgentConfig, torque_limit: float):
+        """A critic with no units; the first update produces them."""
+        self.config = config
+        self.state_scale = np.asarray(config.state_scale, dtype=float)
+        self.torque_limit = float(torque_limit)
+        state_dim = self.state_scale.size
+        self.q_net = NGnet(state_dim + 1, 1, config.critic_net)  # Q, or A in the V + A form
+        self.v_net = None
+        if config.advantage_critic:  # V(x) takes the state part of the critic's unit widths
+            widths = np.broadcast_to(np.asarray(config.critic_net.init_width, float),
+                                     (state_dim + 1,))
+            v_config = dataclasses.replace(config.critic_net,
+                                           init_width=tuple(float(w) for w in widths[:-1]))
+            self.v_net = NGnet(state_dim, 1, v_config)
+
+    # ----------------------------------------------------------------- evaluation
+    def _inputs(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        states = np.atleast_2d(states) / self.state_scale
+        actions = np.asarray(actions, dtype=float).reshape(states.shape[0], 1)
+        return np.concatenate([states, actions / self.torque_limit], axis=1)
+
+    @staticmethod
+    def _predict(net: NGnet, inputs: np.ndarray) -> np.ndarray:
+        return net.predict(inputs)[:, 0] if net.n_units else np.zeros(inputs.shape[0])
+
+    def value(self, states: np.ndarray) -> np.ndarray:
+        """V(x) of the V + A form, (T,)."""
+        return self._predict(self.v_net, np.atleast_2d(states) / self.state_scale)
+
+    def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Q(x, u) for a batch of states (T, S) and actions (T,) or (T, 1) -> (T,)."""
+        q = self._predict(self.q_net, self._inputs(states, actions))
+        return q if self.v_net is None else q + self.value(states)
+
+    def q_grid(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Q at every pair of states (T, S) and action values (J,) -> (T, J)."""
+        states = np.atleast_2d(states)
+        rows, points = states.shape[0], actions.size
+        tiled = np.repeat(states, points, axis=0)
+        return self.q(tiled, np.tile(actions, rows)).reshape(rows, points)
+
+    def action_gradient(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """dQ/du by central differences, (T,)."""
+        step = 0.05 * self.torque_limit
+        actions = np.asarray(actions, dtype=float).reshape(-1)
+        return (self.q(states, actions + step) - self.q(states, actions - step)) / (2 * step)
+
+    # ----------------------------------------------------------------- learning
+    def _bootstrap(self, next_states: np.ndarray, omega: Policy) -> np.ndarray:
+        """Q(x', Omega(x')) for the Q form, V(x') for the V + A form."""
+        if self.v_net is None:
+            return self.q(next_states, omega(next_states))
+        return self.value(next_states)
+
+    def _fit(self, states, actions, targets, next_states, rewards, discounts) -> None:
+        """On-line EM steps, in order: Q toward `targets`; or V toward them, A to the advantage."""
+        inputs = self._inputs(states, actions)
+        if self.v_net is None:
+            self.q_net.partial_fit(inputs, np.reshape(targets, (-1, 1)))
+            return
+        scaled = np.atleast_2d(states) / self.state_scale
+        for row in range(inputs.shape[0]):
+            self.v_net.partial_fit(scaled[row], [targets[row]])
+            advantage = (rewards[row] + discounts[row] * self.value(next_states[row])[0]
+                         - self.value(states[row])[0])
+            self.q_net.partial_fit(inputs[row], [advantage])
+
+    def step(self, state, action, reward: float, discount: float, next_state,
+             omega: Policy) -> None:
+        """On-line learning at one decision step (III-D 1-3): the one-step target (13)."""
+        next_state = np.atleast_2d(next_state)
+        target = reward + discount * self._bootstrap(next_state, omega)[0]  # (13)
+        self._fit(np.atleast_2d(state), [action], [target], next_state, [reward], [discount])
+
+    def replay(self, data: dict[str, np.ndarray], omega: Policy,
+               rng: np.random.Generator) -> None:
+        """`replay_sweeps` passes over a saved episode toward lambda-returns, shuffled."""
+        cfg = self.config
+        states, next_states = data["states"][:-1], data["states"][1:]
+        for _ in range(cfg.replay_sweeps):
+            bootstrap = self._bootstrap(next_states, omega)
+            targets = lambda_returns(data["rewards"], bootstrap, data["discounts"],
+                                     cfg.trace_lambda)
+            order = rng.permutation(targets.size)
+            self._fit(states[order], data["actions"][order], targets[order],
+                      next_states[order], data["rewards"][order], data["discounts"][order])
+
+    # ----------------------------------------------------------------- files
+    def nets(self) -> dict[str, NGnet]:
+        """The critic's networks by name, for saving."""
+        nets = {"critic_q": self.q_net}
+        if self.v_net is not None:
+            nets["critic_v"] = self.v_net
+        return nets
+
+    @property
+    def n_units(self) -> int:
+        """Total units of the critic's networks."""
+        return sum(net.n_units for net in self.nets().values())
+
+
+def lambda_returns(rewards: np.ndarray, bootstrap: np.ndarray, discount: np.ndarray,
+                   trace_lambda: float) -> np.ndarray:
+    """lambda-returns G_j = R_j + g_j ((1 - lambda) b_j + lambda G_{j+1}), G past the end = b.
+
+    `rewards` R_j and `discount` g_j (gamma^steps) per decision step, `bootstrap` b_j the
+    critic's value of x_{j+1}. lambda = 0 gives the one-step targets (13); lambda = 1 the
+    discounted returns, bootstrapped at the episode's end.
+    """
+    returns = np.empty_like(rewards)
+    following = bootstrap[-1]
+    for j in range(rewards.size - 1, -1, -1):
+        following = rewards[j] + discount[j] * ((1 - trace_lambda) * bootstrap[j]
+                                                + trace_lambda * following)
+        returns[j] = following
+    return returns

@@ -1,0 +1,161 @@
+"""Policy evaluation at 0.01 s control: the critic against Monte-Carlo Q of a fixed policy.
+
+The behaviour policy is the pendulum's reference controller (energy pumping, LQR near the
+top) plus Gaussian noise of std `BEHAVIOUR_NOISE` N m, each noisy action held for the
+variant's `hold` steps; episodes start from the task's default distribution (near upright).
+The critic learns from these episodes only, as it would in training (on-line (13) and/or
+replay). After each episode it is compared with Monte-Carlo Q of the same policy:
+  - at test pairs (x, u): x from visited states, u ~ U(-umax, umax); Q_MC(x, u) = the mean
+    discounted return of `MC_ROLLOUTS` rollouts that hold u, then follow the policy;
+  - at test states, the slope in u: Q(x, +umax/2) - Q(x, -umax/2), against the Monte-Carlo
+    difference (common random numbers): the fraction of states with the right sign, and the
+    ratio of mean sizes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+import suite
+from emrl.config import AgentConfig, default_config, with_overrides
+from emrl.critic import Critic
+from emrl.run import run_episode
+from suite import controllers, rollout
+
+BEHAVIOUR_NOISE = 4.0  # N m: enough to topple the pendulum now and then, so tests see swings
+MC_ROLLOUTS = 16
+HORIZON_SECONDS = 5.0  # Monte-Carlo returns are truncated here (gamma^500 = 0.007)
+
+VARIANTS = {  # config overrides, as `emrl train --set` takes them
+    "faithful": dict(hold="1", trace_lambda="0", replay_sweeps="0"),
+    "traces": dict(hold="1", trace_lambda="0.8", replay_sweeps="1"),
+    "replay": dict(hold="1", trace_lambda="0", replay_sweeps="3"),
+    "hold": dict(hold="10", trace_lambda="0", replay_sweeps="0"),
+    "hold+traces+replay": dict(hold="10", trace_lambda="0.8", replay_sweeps="3"),
+    "V+A+hold+traces+replay": dict(hold="10", trace_lambda="0.8", replay_sweeps="3",
+                                   advantage_critic="true"),
+}
+
+
+def variant_config(overrides: dict[str, str]) -> AgentConfig:
+    """The pendulum's default config with a variant's overrides."""
+    return with_overrides(default_config("pendulum", "swingup"), overrides)
+
+
+class BehaviourLearner:
+    """The reference controller plus noise acting, a critic learning: what run_episode needs."""
+
+    def __init__(self, config: AgentConfig, env):
+        self.config = config
+        self.reference = controllers.reference_policy(env)
+        self.critic = Critic(config, env.physics.torque_limit())
+        self.umax = env.physics.torque_limit()
+
+    def omega(self, states: np.ndarray) -> np.ndarray:
+        """The policy's deterministic part, for the bootstrap of (13)."""
+        return self.reference.batch(np.atleast_2d(states))[:, 0]
+
+    def act(self, state: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+        """The noisy behaviour action (its log density is not used here)."""
+        u = self.omega(state)[0] + BEHAVIOUR_NOISE * rng.standard_normal()
+        return float(np.clip(u, -self.umax, self.umax)), 0.0
+
+    def critic_step(self, state, action, reward, discount, next_state) -> None:
+        """On-line critic learning toward (13)."""
+        self.critic.step(state, action, reward, discount, next_state, self.omega)
+
+
+def monte_carlo_q(env, reference, states: np.ndarray, actions: np.ndarray, hold: int,
+                  gamma: float, seed: int) -> np.ndarray:
+    """Mean discounted return of rollouts holding `actions` for `hold` steps, then the policy.
+
+    Rollout r of every pair uses the same noise sequence (common random numbers).
+    """
+    umax = env.physics.torque_limit()
+    steps = int(round(HORIZON_SECONDS / env.control_timestep()))
+    noise = np.random.default_rng(seed).standard_normal((MC_ROLLOUTS, steps))
+    n = states.shape[0]
+    qpos0 = np.repeat(states[:, :1], MC_ROLLOUTS, axis=0)
+    qvel0 = np.repeat(states[:, 1:], MC_ROLLOUTS, axis=0)
+    first = np.repeat(actions, MC_ROLLOUTS)
+    noise_rows = np.tile(noise, (n, 1))
+    clock = {"step": 0, "u": first[:, None]}
+
+    def policy(observations):
+        step = clock["step"]
+        clock["step"] += 1
+        if step >= hold and step % hold == 0:  # a new noisy action, held like the learner's
+            u = reference.batch(observations)[:, 0] + BEHAVIOUR_NOISE * noise_rows[:, step]
+            clock["u"] = np.clip(u, -umax, umax)[:, None]
+        return clock["u"]
+
+    out = rollout.batch_rollout(env, policy, qpos0, qvel0, steps)
+    discounts = gamma ** np.arange(steps)
+    returns = out["rewards"] @ discounts
+    return returns.reshape(n, MC_ROLLOUTS).mean(axis=1)
+
+
+@dataclasses.dataclass
+class TestSet:
+    """Fixed test pairs and states with their Monte-Carlo values, for one `hold`."""
+
+    pair_states: np.ndarray
+    pair_actions: np.ndarray
+    pair_q: np.ndarray
+    slope_states: np.ndarray
+    slope_difference: np.ndarray  # Q_MC(x, +a) - Q_MC(x, -a)
+
+
+def make_test_set(config: AgentConfig, n_pairs: int, n_states: int, seed: int) -> TestSet:
+    """Visited states from behaviour episodes, random actions, and their Monte-Carlo Q."""
+    rng = np.random.default_rng(seed)
+    env = suite.load(config.domain, config.task,
+                     task_kwargs={"random": np.random.RandomState(seed)})
+    learner = BehaviourLearner(dataclasses.replace(config, online_critic=False), env)
+    visited = np.concatenate([np.array(run_episode(env, learner, rng).states)
+                              for _ in range(4)])
+    picks = rng.choice(visited.shape[0], n_pairs + n_states, replace=False)
+    pair_states, slope_states = visited[picks[:n_pairs]], visited[picks[n_pairs:]]
+    umax = env.physics.torque_limit()
+    pair_actions = rng.uniform(-umax, umax, n_pairs)
+    reference, hold, gamma = learner.reference, config.hold, config.gamma
+    pair_q = monte_carlo_q(env, reference, pair_states, pair_actions, hold, gamma, seed + 1)
+    both = np.concatenate([slope_states, slope_states])
+    actions = np.concatenate([np.full(n_states, umax / 2), np.full(n_states, -umax / 2)])
+    q = monte_carlo_q(env, reference, both, actions, hold, gamma, seed + 2)
+    return TestSet(pair_states, pair_actions, pair_q, slope_states,
+                   q[:n_states] - q[n_states:])
+
+
+def score(critic: Critic, tests: TestSet, umax: float) -> dict[str, float]:
+    """Correlation and RMSE against Q_MC, and the slope's sign and size against Monte Carlo."""
+    q = critic.q(tests.pair_states, tests.pair_actions)
+    correlation = float(np.corrcoef(q, tests.pair_q)[0, 1]) if np.std(q) > 0 else 0.0
+    n = tests.slope_states.shape[0]
+    both = np.concatenate([tests.slope_states, tests.slope_states])
+    actions = np.concatenate([np.full(n, umax / 2), np.full(n, -umax / 2)])
+    predicted = critic.q(both, actions)
+    difference = predicted[:n] - predicted[n:]
+    return {"correlation": correlation,
+            "rmse": float(np.sqrt(np.mean((q - tests.pair_q) ** 2))),
+            "slope_sign": float(np.mean(np.sign(difference) == np.sign(tests.slope_difference))),
+            "slope_ratio": float(np.mean(np.abs(difference))
+                                 / np.mean(np.abs(tests.slope_difference)))}
+
+
+def evaluate_variant(config: AgentConfig, episodes: int, n_pairs: int = 40, n_states: int = 40,
+                     seed: int = 0, tests: TestSet | None = None) -> list[dict[str, float]]:
+    """Trains a critic under the behaviour policy; the scores after each episode."""
+    tests = tests or make_test_set(config, n_pairs, n_states, seed + 1000)
+    rng = np.random.default_rng(seed)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(seed)})
+    learner = BehaviourLearner(config, env)
+    scores = []
+    for _ in range(episodes):
+        episode = run_episode(env, learner, rng)
+        learner.critic.replay(episode.arrays(), learner.omega, rng)
+        scores.append(score(learner.critic, tests, learner.umax))
+    return scores
+

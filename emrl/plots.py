@@ -1,0 +1,41 @@
+"""Plots made from what a run folder holds."""
+
+from __future__ import annotations
+
+import pathlib
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def learning_curve(rows: list[dict], path, title: str = "") -> pathlib.Path:
+    """Training return, evaluation return and success fraction against episodes."""
+    episodes = np.array([row["episode"] for row in rows])
+    figure, (ax_return, ax_success) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    ax_return.plot(episodes, [row["train_return"] for row in rows], "o-", ms=3,
+                   label="training episode (stochastic actor)")
+    ax_return.plot(episodes, [row["hanging_return"] for row in rows], "s-", ms=3,
+                   label="deterministic actor, evaluation start")
+    ax_return.set_ylabel("return")
+    ax_return.legend(loc="upper left", fontsize=8)
+    ax_success.plot(episodes, [row["success_fraction"] for row in rows], "o-", ms=3,
+                    color="C2", label="success fraction (30 starts)")
+    solved = [row["episode"] for row in rows if row["solved"]]
+    if solved:
+        ax_success.axvline(solved[0], color="k", ls="--", lw=0.8,
+                           label=f"solved at episode {solved[0]}")
+    ax_success.set_ylim(-0.05, 1.05)
+    ax_success.set_xlabel("episode")
+    ax_success.set_ylabel("success")
+    ax_success.legend(loc="upper left", fontsize=8)
+    if title:
+        ax_return.set_title(title)
+    figure.tight_layout()
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path

@@ -1,0 +1,289 @@
+"""One training run: the loop over episodes, evaluation, the run folder and its files.
+
+A run folder holds `config.json` (resolved config, seed, versions), `progress.csv` (one row
+per episode), `agent.npz` (the agent after the last episode, written atomically) and, at the
+end, the learned policy's video, stroboscopes, time series and the learning curve.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.metadata
+import json
+import os
+import pathlib
+import platform
+import tempfile
+import time
+
+import numpy as np
+
+import suite
+from emrl import evaluation
+from emrl.agent import Agent, Episode
+from emrl.config import AgentConfig
+from suite import rollout
+
+PROGRESS_FIELDS = (
+    "episode", "train_return", "solved", "success_fraction", "hanging_success",
+    "hanging_return", "swingup_time", "eval_mean_return", "critic_units", "actor_units",
+    "critic_mc_correlation", "critic_mc_rmse", "actor_weight_ess", "wall_time")
+RUN_FILES = ("config.json", "progress.csv", "agent.npz", "policy.mp4", "strobe.png",
+             "strobe-ghosts.png", "timeseries.png", "learning_curve.png")
+AGENT_FORMAT_VERSION = 1
+AGENT_KIND = "emrl.agent"
+
+
+def observation_vector(observation) -> np.ndarray:
+    """A dm_control observation dict as one flat vector (angles, then velocities)."""
+    return np.concatenate([np.atleast_1d(value) for value in observation.values()])
+
+
+def make_env(config: AgentConfig, seed: int):
+    """The training environment: the task's default initial states, seeded from the run."""
+    task_kwargs = {"random": np.random.RandomState(seed)}
+    if config.train_init != "default":
+        task_kwargs["init"] = config.train_init
+    return suite.load(config.domain, config.task, task_kwargs=task_kwargs)
+
+
+def run_episode(env, agent: Agent, rng: np.random.Generator) -> Episode:
+    """Control and critic learning with a fixed actor for one episode (III-D 1)."""
+    cfg = agent.config
+    episode = Episode()
+    time_step = env.reset()
+    state = observation_vector(time_step.observation)
+    episode.states.append(state)
+    while not time_step.last():
+        action, log_density = agent.act(state, rng)  # 1-1
+        reward, discount = 0.0, 1.0
+        for _ in range(cfg.hold):  # 1-2, the action held for `hold` control steps
+            time_step = env.step([action])
+            reward += discount * time_step.reward
+            discount *= cfg.gamma
+            episode.step_rewards.append(time_step.reward)
+            if time_step.last():
+                break
+        next_state = observation_vector(time_step.observation)
+        if cfg.online_critic:
+            agent.critic_step(state, action, reward, discount, next_state)  # 1-3, (13)
+        episode.actions.append(action)
+        episode.log_densities.append(log_density)
+        episode.rewards.append(reward)
+        episode.discounts.append(discount)
+        episode.states.append(next_state)
+        state = next_state
+    return episode
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of the packages a result depends on."""
+    versions = {"python": platform.python_version()}
+    for name in ("emrl", "numpy", "mujoco", "dm-control"):
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = "unknown"
+    return versions
+
+
+def atomic_savez(path: pathlib.Path, arrays: dict[str, np.ndarray]) -> None:
+    """Writes an .npz through a temporary file and a rename, so a crash leaves the old one."""
+    handle, temporary = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+    try:
+        with os.fdopen(handle, "wb") as file:
+            np.savez(file, **arrays)
+        os.replace(temporary, path)
+    except BaseException:
+        pathlib.Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def save_agent(path: pathlib.Path, agent: Agent, episode: int) -> None:
+    """Writes the agent with its format version, kind and episode counter."""
+    arrays = agent.state_arrays()
+    arrays.update(format_version=np.array(AGENT_FORMAT_VERSION), kind=np.array(AGENT_KIND),
+                  episode=np.array(episode))
+    atomic_savez(path, arrays)
+
+
+def load_agent_arrays(path) -> dict[str, np.ndarray]:
+    """Reads an agent file; a missing, corrupt, wrong-kind or newer file raises ValueError."""
+    path = pathlib.Path(path)
+    if path.is_dir():
+        path = path / "agent.npz"
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {key: archive[key] for key in archive.files}
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except Exception as error:  # zipfile, OSError, ValueError: all mean a broken file here
+        raise ValueError(f"{path}: not a readable .npz file ({type(error).__name__})") from None
+    kind = str(arrays.get("kind", ""))
+    if kind != AGENT_KIND:
+        raise ValueError(f"{path}: holds {kind or 'no kind'}, not an emrl agent")
+    version = int(arrays.get("format_version", -1))
+    if version != AGENT_FORMAT_VERSION:
+        raise ValueError(f"{path}: agent format version {version}; this emrl reads "
+                         f"{AGENT_FORMAT_VERSION}")
+    return arrays
+
+
+class LoadedAgent:
+    """A trained agent's deterministic policy for dm_control observations."""
+
+    def __init__(self, agent: Agent, episode: int):
+        self.agent, self.episode = agent, episode
+
+    @property
+    def config(self) -> AgentConfig:
+        """The agent's config."""
+        return self.agent.config
+
+    def act(self, observation) -> np.ndarray:
+        """The deterministic action Omega(x) for a dm_control observation dict; shape (1,)."""
+        return self.agent.deterministic_policy(observation_vector(observation)[None])[0]
+
+
+def load_agent(path) -> LoadedAgent:
+    """Loads `agent.npz` (or a run folder holding one)."""
+    arrays = load_agent_arrays(path)
+    try:
+        agent = Agent.from_state_arrays(arrays)
+    except (KeyError, ValueError, np.linalg.LinAlgError) as error:
+        raise ValueError(f"{path}: broken agent state ({error})") from None
+    return LoadedAgent(agent, int(arrays["episode"]))
+
+
+def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | None = None,
+          progress=None, media: bool = True) -> list[dict]:
+    """Trains for `episodes`; writes the run folder `out` if given; returns the progress rows.
+
+    `progress(row)` is called after each episode (the command line's progress bar).
+    """
+    rng = np.random.default_rng(seed)
+    env = make_env(config, int(rng.integers(2**31)))
+    eval_env = suite.load(config.domain, config.task)
+    agent = Agent(config, env.physics.torque_limit())
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(
+            {"config": config.to_dict(), "seed": seed, "episodes": episodes,
+             "versions": package_versions()}, indent=2))
+    rows = []
+    start = time.perf_counter()
+    for number in range(1, episodes + 1):
+        episode = run_episode(env, agent, rng)
+        diagnostics = agent.learn_episode(episode, rng)  # III-D 2
+        result = evaluation.evaluate(eval_env, config.domain, agent.deterministic_policy)
+        row = {"episode": number, "train_return": float(np.sum(episode.step_rewards)),
+               "solved": int(result.solved), "success_fraction": result.success_fraction,
+               "hanging_success": int(result.hanging_success),
+               "hanging_return": result.hanging_return, "swingup_time": result.swingup_time,
+               "eval_mean_return": result.mean_return, "critic_units": agent.critic.n_units,
+               "actor_units": agent.actor.net.n_units, **diagnostics,
+               "wall_time": time.perf_counter() - start}
+        rows.append(row)
+        if out is not None:
+            save_agent(out / "agent.npz", agent, number)
+            write_progress(out / "progress.csv", rows)
+        if progress is not None:
+            progress(row)
+    if out is not None and media:
+        write_run_media(out, agent, rows)
+    return rows
+
+
+def prepare_run_folder(out: pathlib.Path, overwrite: bool = False) -> None:
+    """Creates the run folder; refuses one that holds a run unless `overwrite`."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"{out} exists and is not a folder")
+    if out.is_dir() and any((out / name).exists() for name in ("config.json", "progress.csv",
+                                                                "agent.npz")):
+        if not overwrite:
+            raise ValueError(f"{out} already holds a run; choose another --out or pass "
+                             "--overwrite")
+        for name in RUN_FILES:
+            (out / name).unlink(missing_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+    probe = out / ".write-test"
+    probe.write_text("")
+    probe.unlink()
+
+
+def evaluate_run(path) -> dict[str, float]:
+    """The success figures of a saved agent's deterministic actor (see emrl.evaluation)."""
+    loaded = load_agent(path)
+    cfg = loaded.config
+    env = suite.load(cfg.domain, cfg.task)
+    result = evaluation.evaluate(env, cfg.domain, loaded.agent.deterministic_policy)
+    return {"episode": loaded.episode, "solved": result.solved,
+            "success_fraction": result.success_fraction,
+            "hanging_success": result.hanging_success, "hanging_return": result.hanging_return,
+            "swingup_time": result.swingup_time, "mean_return": result.mean_return}
+
+
+def write_progress(path: pathlib.Path, rows: list[dict]) -> None:
+    """Writes all rows (fixed header) through a temporary file and a rename."""
+    temporary = path.with_suffix(".csv.tmp")
+    with open(temporary, "w", newline="") as file:
+        writer = csv.DictWriter(file, fieldnames=PROGRESS_FIELDS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({key: row[key] for key in PROGRESS_FIELDS})
+    os.replace(temporary, path)
+
+
+def read_progress(path) -> list[dict]:
+    """Reads a progress.csv as a list of dicts of floats."""
+    with open(path, newline="") as file:
+        return [{key: float(value) for key, value in row.items()} for row in csv.DictReader(file)]
+
+
+def episodes_to_success(rows: list[dict]) -> int | None:
+    """The first episode after which the policy is solved (see emrl.evaluation), or None."""
+    for row in rows:
+        if row["solved"]:
+            return int(row["episode"])
+    return None
+
+
+def policy_trajectory(agent: Agent, domain: str, task: str) -> tuple:
+    """The deterministic policy's episode from hanging still (pendulum) or the first start."""
+    task_kwargs = {"init": "bottom"} if domain == "pendulum" else {}
+    env = suite.load(domain, task, task_kwargs=task_kwargs)
+    if domain == "acrobot":
+        qpos, qvel = evaluation.initial_states(env, domain)
+        env.task.initial_angle = 0.0  # reset to upright, then place at the first start
+        env.reset()
+        env.physics.set_state_angles(qpos[0], qvel[0])
+        trajectory = _rollout_from_current(env, agent)
+    else:
+        trajectory = rollout.rollout(
+            env, lambda obs: agent.deterministic_policy(observation_vector(obs)[None])[0])
+    return env, trajectory
+
+
+def _rollout_from_current(env, agent: Agent) -> rollout.Trajectory:
+    physics = env.physics
+    out = rollout.batch_rollout(env, agent.deterministic_policy, physics.data.qpos[None].copy(),
+                                physics.data.qvel[None].copy(), rollout.episode_steps(env))
+    times = np.arange(out["qpos"].shape[1]) * env.control_timestep()
+    return rollout.Trajectory(times, out["qpos"][0], out["qvel"][0], out["actions"][0],
+                              out["rewards"][0])
+
+
+def write_run_media(out: pathlib.Path, agent: Agent, rows: list[dict]) -> list[pathlib.Path]:
+    """The learned policy's video, stroboscopes and time series, and the learning curve."""
+    from emrl import media, plots
+
+    cfg = agent.config
+    env, trajectory = policy_trajectory(agent, cfg.domain, cfg.task)
+    title = (f"{cfg.domain}.{cfg.task}, {cfg.actor} actor after {len(rows)} episodes, "
+             f"return {trajectory.episode_return:.1f}")
+    written = media.write_media(env, trajectory, cfg.domain, title, video=out / "policy.mp4",
+                                strobe=out / "strobe.png", plot=out / "timeseries.png")
+    written.append(plots.learning_curve(rows, out / "learning_curve.png", title=f"{cfg.domain}."
+                                        f"{cfg.task}, {cfg.actor} actor, {cfg.critic} critic"))
+    return written
+

@@ -1,0 +1,190 @@
+"""The actor-critic's pieces against direct computations: (13), (20b), acting, clipping."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from emrl.actor import GradientActor, SoftmaxActor
+from emrl.config import default_config, with_overrides
+from emrl.critic import Critic, lambda_returns
+
+
+def spy(net, calls):
+    """Records every partial_fit call of `net` (inputs, outputs, weight), then runs it."""
+    original = net.partial_fit
+
+    def recording(x, y, weight=1.0, manage_units=True):
+        calls.append((np.array(x, float), np.array(y, float),
+                      np.broadcast_to(np.asarray(weight, float), (np.atleast_2d(x).shape[0],))))
+        return original(x, y, weight=weight, manage_units=manage_units)
+
+    net.partial_fit = recording
+
+
+def trained_critic(config, rng):
+    critic = Critic(config, 5.0)
+    states = rng.uniform(-1, 1, (300, 2)) * np.array([3.0, 6.0])
+    actions = rng.uniform(-5, 5, 300)
+    critic.q_net.partial_fit(critic._inputs(states, actions),
+                             (np.cos(states[:, :1]) + 0.2 * actions[:, None]))
+    return critic
+
+
+def test_q_critic_target_is_13():
+    config = default_config("pendulum", "swingup", critic="faithful")
+    rng = np.random.default_rng(0)
+    critic = trained_critic(config, rng)
+    omega = lambda states: 0.5 * np.atleast_2d(states)[:, 0]  # noqa: E731
+    state, next_state = np.array([0.3, -1.0]), np.array([0.35, -0.8])
+    expected = 0.7 + 0.99 * critic.q(next_state[None], omega(next_state[None]))[0]
+    calls = []
+    spy(critic.q_net, calls)
+    critic.step(state, 1.5, 0.7, 0.99, next_state, omega)
+    (inputs, targets, _), = calls
+    assert targets[0, 0] == pytest.approx(expected)
+    np.testing.assert_allclose(inputs[0], [0.3 / np.pi, -1.0 / 8.0, 1.5 / 5.0], rtol=1e-4)
+
+
+def test_advantage_critic_learns_v_and_the_one_step_advantage():
+    config = default_config("pendulum", "swingup")
+    assert config.advantage_critic
+    critic = Critic(config, 5.0)
+    critic.v_net.add_unit([0.0, 0.0], [2.0], width=3.0)
+    critic.q_net.add_unit([0.0, 0.0, 0.0], [0.0], width=3.0)
+    state, next_state = np.array([0.1, 0.2]), np.array([0.12, 0.25])
+    v_calls, a_calls = [], []
+    spy(critic.v_net, v_calls)
+    spy(critic.q_net, a_calls)
+    v_next = critic.value(next_state)[0]
+    critic.step(state, -2.0, 0.5, 0.9, next_state, lambda s: np.zeros(len(s)))
+    assert v_calls[0][1][0] == pytest.approx(0.5 + 0.9 * v_next)  # V toward (13) with V
+    advantage = 0.5 + 0.9 * critic.value(next_state)[0] - critic.value(state)[0]  # after V
+    assert a_calls[0][1][0] == pytest.approx(advantage)
+    q = critic.q(state[None], [-2.0])[0]
+    assert q == pytest.approx(critic.value(state)[0] + critic.q_net.predict(
+        critic._inputs(state[None], [-2.0]))[0, 0])
+
+
+def test_lambda_returns_by_hand():
+    rewards, bootstrap, discount = np.array([1.0, 2.0, 3.0]), np.array([10.0, 20.0, 30.0]), \
+        np.full(3, 0.5)
+    np.testing.assert_allclose(lambda_returns(rewards, bootstrap, discount, 0.0),
+                               rewards + 0.5 * bootstrap)
+    monte_carlo = [1 + 0.5 * 2 + 0.25 * 3 + 0.125 * 30, 2 + 0.5 * 3 + 0.25 * 30, 3 + 0.5 * 30]
+    np.testing.assert_allclose(lambda_returns(rewards, bootstrap, discount, 1.0), monte_carlo)
+    half = lambda_returns(rewards, bootstrap, discount, 0.5)
+    g2 = 3 + 0.5 * 30
+    g1 = 2 + 0.5 * (0.5 * 20 + 0.5 * g2)
+    g0 = 1 + 0.5 * (0.5 * 10 + 0.5 * g1)
+    np.testing.assert_allclose(half, [g0, g1, g2])
+
+
+def mixture_density(net, x, u):
+    """P(u | x) of an NGnet computed directly from its parameters."""
+    xt = np.append(x, 1.0)
+    diff = x - net.means
+    precision = np.linalg.inv(net.covariances)
+    maha = np.einsum("mi,mij,mj->m", diff, precision, diff)
+    gauss = np.exp(-0.5 * maha) / np.sqrt(np.linalg.det(2 * np.pi * net.covariances))
+    weights = gauss / gauss.sum()
+    means = net.regressors[:, 0, :] @ xt
+    normal = np.exp(-0.5 * (u - means) ** 2 / net.variances) / np.sqrt(2 * np.pi * net.variances)
+    return weights @ normal
+
+
+def test_actor_importance_weights_are_20b():
+    config = dataclasses.replace(default_config("pendulum", "swingup"), actor_fit="importance",
+                                 max_log_weight=50.0, actor_grid=0, temperature=2.0)
+    rng = np.random.default_rng(1)
+    critic = trained_critic(config, rng)
+    actor = SoftmaxActor(config, 5.0)
+    actor.net.add_unit([0.5, 0.5], [1.0], width=0.5, variance=2.0)
+    states = rng.uniform(-1, 1, (6, 2)) * np.array([3.0, 6.0])
+    draws = [actor.act(s, rng) for s in states]
+    actions = np.array([u for u, _ in draws])
+    log_densities = np.array([logp for _, logp in draws])
+    direct = np.array([mixture_density(actor.net, s / actor.state_scale, u)
+                       for s, u in zip(states, actions)])
+    np.testing.assert_allclose(np.exp(log_densities), direct, rtol=1e-6)
+    calls = []
+    spy(actor.net, calls)
+    actor.learn(states, actions, log_densities, critic, rng)
+    (inputs, outputs, weights), = calls
+    expected = np.exp(critic.q(states, actions) / config.temperature) / direct  # (20b)
+    order = [int(np.argmin(np.abs(inputs[:, 0] - s[0] / np.pi))) for s in states]
+    np.testing.assert_allclose(weights[order] / weights.sum(), expected / expected.sum(),
+                               rtol=1e-6)
+
+
+def test_quadrature_weights_are_the_normalised_softmax_per_state():
+    config = dataclasses.replace(default_config("pendulum", "swingup"), quadrature_points=5,
+                                 actor_grid=0)
+    rng = np.random.default_rng(2)
+    critic = trained_critic(config, rng)
+    actor = SoftmaxActor(config, 5.0)
+    states = np.array([[0.5, 1.0], [-2.0, 3.0]])
+    calls = []
+    spy(actor.net, calls)
+    actor.learn(states, np.zeros(2), np.zeros(2), critic, rng)
+    (inputs, outputs, weights), = calls
+    grid = np.linspace(-5, 5, 5)
+    for state in states:
+        rows = np.flatnonzero(np.isclose(inputs[:, 0], state[0] / np.pi))
+        q = critic.q(np.tile(state, (5, 1)), grid)
+        pi = np.exp((q - q.max()) / config.temperature)
+        by_action = dict(zip(outputs[rows, 0].round(6), weights[rows]))
+        np.testing.assert_allclose([by_action[round(u, 6)] for u in grid], pi / pi.sum(),
+                                   rtol=1e-9)
+
+
+def test_acting_samples_from_the_actor_and_clips():
+    config = dataclasses.replace(default_config("pendulum", "swingup"), actor_grid=0,
+                                 initial_exploration=0.5)
+    actor = SoftmaxActor(config, 5.0)
+    actor.net.add_unit([0.2, 0.0], [1.5], width=0.3, variance=0.09)
+    state = np.array([0.3, 0.5])
+    rng = np.random.default_rng(3)
+    draws = np.array([actor.act(state, rng)[0] for _ in range(20_000)])
+    x = state / actor.state_scale
+    weights = np.exp(actor.net.log_unit_weights(x))[0]
+    unit_means = actor.net.regressors[:, 0, :] @ np.append(x, 1.0)
+    mean = weights @ unit_means
+    variance = weights @ (actor.net.variances + unit_means**2) - mean**2
+    assert draws.mean() == pytest.approx(mean, abs=4 * np.sqrt(variance / draws.size))
+    assert draws.var() == pytest.approx(variance, rel=0.05)
+    assert actor.deterministic(state[None])[0] == pytest.approx(actor.net.predict(x)[0, 0])
+    assert actor.deterministic(state[None])[0] == pytest.approx(mean)
+    loud = SoftmaxActor(dataclasses.replace(config, initial_exploration=50.0), 5.0)
+    draws = np.array([loud.act(state, rng)[0] for _ in range(500)])
+    assert np.all(np.abs(draws) <= 5.0) and np.any(np.abs(draws) == 5.0)
+    loud.net.add_unit([0.3 / np.pi, 0.5 / 8], [40.0], width=0.01)
+    assert loud.deterministic(state[None])[0] == 5.0
+
+
+def test_gradient_actor_moves_toward_higher_q():
+    config = dataclasses.replace(default_config("pendulum", "swingup", actor="gradient"),
+                                 actor_grid=0)
+    rng = np.random.default_rng(4)
+    critic = trained_critic(config, rng)  # Q rises with u everywhere
+    actor = GradientActor(config, 5.0)
+    states = rng.uniform(-1, 1, (200, 2)) * np.array([3.0, 6.0])
+    before = actor.deterministic(states).mean()
+    actor.learn(states, np.zeros(200), np.zeros(200), critic, rng)
+    assert actor.deterministic(states).mean() > before + 0.1
+
+
+def test_config_overrides_and_validation():
+    config = default_config("pendulum", "swingup")
+    changed = with_overrides(config, {"temperature": "0.3", "critic_net.ridge": "0.05",
+                                      "advantage_critic": "false"})
+    assert changed.temperature == 0.3 and changed.critic_net.ridge == 0.05
+    assert not changed.advantage_critic
+    with pytest.raises(ValueError, match="unknown config key 'temprature'"):
+        with_overrides(config, {"temprature": "1"})
+    with pytest.raises(ValueError, match="gamma"):
+        with_overrides(config, {"gamma": "1.5"})
+    with pytest.raises(ValueError, match="NGnetConfig.ridge"):
+        with_overrides(config, {"critic_net.ridge": "-1"})
+    with pytest.raises(ValueError, match="no learner config"):
+        default_config("cartpole", "swingup")
