@@ -22,8 +22,11 @@ def per_call(function, repeats: int) -> float:
     return min(timeit.repeat(function, number=repeats, repeat=5)) / repeats
 
 
-def mj_step_cost(repeats: int) -> float:
+def mj_step_cost(repeats: int, integrator=None) -> float:
+    """One raw mj_step of the suite's pendulum (RK4), or with another integrator."""
     model = mujoco.MjModel.from_xml_string(pendulum.get_model())
+    if integrator is not None:
+        model.opt.integrator = integrator
     data = mujoco.MjData(model)
     data.qpos[0] = 0.5
     return per_call(lambda: mujoco.mj_step(model, data), repeats * 10)
@@ -42,7 +45,10 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     step = mj_step_cost(args.repeats)
-    print(f"raw mujoco.mj_step (pendulum): {step * 1e6:.2f} us")
+    euler = mj_step_cost(args.repeats, mujoco.mjtIntegrator.mjINT_EULER)
+    print(f"raw mujoco.mj_step, the suite's pendulum (RK4): {step * 1e6:.2f} us; "
+          f"same model with Euler: {euler * 1e6:.2f} us (ratios below are to RK4; "
+          f"x{step / euler:.1f} for Euler)")
     print(f"{'N':>2} {'M':>4} {'partial_fit us':>15} {'= mj_steps':>11} {'predict us':>11} "
           f"{'= mj_steps':>11}")
     for input_dim in (3, 5):

@@ -8,8 +8,6 @@ from emrl.config import AgentConfig
 from emrl.critic import Critic
 from emrl.ngnet import NGnet
 
-_FIRST_UNIT_WIDTH = 1.0  # width of the initial actor's single unit, in scaled inputs
-
 
 class _NGnetActor:
     """Shared parts: an NGnet on scaled states giving the torque, started as one wide unit."""
@@ -26,8 +24,7 @@ class _NGnetActor:
                     -1, self.state_scale.size):
                 self.net.add_unit(centre, [0.0], variance=variance)
         else:
-            self.net.add_unit(np.zeros(self.state_scale.size), [0.0], width=_FIRST_UNIT_WIDTH,
-                              variance=variance)
+            self.net.add_unit(np.zeros(self.state_scale.size), [0.0], variance=variance)
 
     def _inputs(self, states: np.ndarray) -> np.ndarray:
         return np.atleast_2d(states) / self.state_scale

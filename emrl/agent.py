@@ -22,13 +22,16 @@ class Episode:
     log_densities: list = dataclasses.field(default_factory=list)  # log P(u|x, theta_0)
     rewards: list = dataclasses.field(default_factory=list)  # discounted within the hold
     discounts: list = dataclasses.field(default_factory=list)  # gamma^(steps held)
+    step_states: list = dataclasses.field(default_factory=list)  # every 0.01 s state
     step_rewards: list = dataclasses.field(default_factory=list)  # every 0.01 s reward
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The trajectory as arrays."""
         return {"states": np.array(self.states), "actions": np.array(self.actions),
                 "log_densities": np.array(self.log_densities),
-                "rewards": np.array(self.rewards), "discounts": np.array(self.discounts)}
+                "rewards": np.array(self.rewards), "discounts": np.array(self.discounts),
+                "step_states": np.array(self.step_states),
+                "step_rewards": np.array(self.step_rewards)}
 
 
 class Agent:

@@ -33,6 +33,8 @@ class AgentConfig:
     replay_sweeps: int = 3  # passes of the critic over the saved episode; 0 = none [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
+    advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
+    fitted_q: bool = False  # V + A toward (13) on the buffer, Q of Omega [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
@@ -63,6 +65,8 @@ class AgentConfig:
             "hold": isinstance(self.hold, int) and self.hold >= 1,
             "trace_lambda": 0 <= self.trace_lambda <= 1,
             "replay_sweeps": isinstance(self.replay_sweeps, int) and self.replay_sweeps >= 0,
+            "advantage_buffer": isinstance(self.advantage_buffer, int)
+            and self.advantage_buffer >= 1,
             "quadrature_points": isinstance(self.quadrature_points, int)
             and self.quadrature_points >= 2,
             "max_log_weight": self.max_log_weight > 0,

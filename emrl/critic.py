@@ -45,6 +45,8 @@ class Critic:
             v_config = dataclasses.replace(config.critic_net,
                                            init_width=tuple(float(w) for w in widths[:-1]))
             self.v_net = NGnet(state_dim, 1, v_config)
+        # Decision transitions (x, u, R, gamma^k, x') kept for the advantage net's replay.
+        self.buffer = np.zeros((0, 2 * state_dim + 3))
 
     # ----------------------------------------------------------------- evaluation
     def _inputs(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -107,16 +109,51 @@ class Critic:
 
     def replay(self, data: dict[str, np.ndarray], omega: Policy,
                rng: np.random.Generator) -> None:
-        """`replay_sweeps` passes over a saved episode toward lambda-returns, shuffled."""
+        """Between episodes: `replay_sweeps` shuffled passes toward lambda-returns.
+
+        Q form: Q over the episode's decision steps. V + A form: V over every control step
+        of the episode (lambda per step = trace_lambda^(1/hold)); A over a buffer of the last
+        `advantage_buffer` decision transitions of all episodes, toward the one-step
+        advantage with the current V (valid whichever policy produced the transition).
+        """
         cfg = self.config
         states, next_states = data["states"][:-1], data["states"][1:]
+        if self.v_net is None:
+            for _ in range(cfg.replay_sweeps):
+                bootstrap = self._bootstrap(next_states, omega)
+                targets = lambda_returns(data["rewards"], bootstrap, data["discounts"],
+                                         cfg.trace_lambda)
+                order = rng.permutation(targets.size)
+                self._fit(states[order], data["actions"][order], targets[order],
+                          next_states[order], data["rewards"][order], data["discounts"][order])
+            return
+        fine = data["step_states"]
+        fine_scaled = fine[:-1] / self.state_scale
+        step_discount = np.full(fine.shape[0] - 1, cfg.gamma)
+        step_lambda = cfg.trace_lambda ** (1.0 / cfg.hold)
+        transition = np.concatenate([states, data["actions"][:, None], data["rewards"][:, None],
+                                     data["discounts"][:, None], next_states], axis=1)
+        self.buffer = np.concatenate([self.buffer, transition])[-cfg.advantage_buffer:]
+        s = self.state_scale.size
+        b_states, b_actions = self.buffer[:, :s], self.buffer[:, s]
+        b_rewards, b_discounts, b_next = self.buffer[:, s + 1], self.buffer[:, s + 2], \
+            self.buffer[:, s + 3:]
+        inputs = self._inputs(b_states, b_actions)
         for _ in range(cfg.replay_sweeps):
-            bootstrap = self._bootstrap(next_states, omega)
-            targets = lambda_returns(data["rewards"], bootstrap, data["discounts"],
-                                     cfg.trace_lambda)
-            order = rng.permutation(targets.size)
-            self._fit(states[order], data["actions"][order], targets[order],
-                      next_states[order], data["rewards"][order], data["discounts"][order])
+            if cfg.fitted_q:
+                targets = b_rewards + b_discounts * self.q(b_next, omega(b_next))  # (13)
+                order = rng.permutation(targets.size)
+                scaled = b_states / self.state_scale
+                self.v_net.partial_fit(scaled[order], targets[order, None])
+                advantage = targets - self.value(b_states)
+            else:
+                targets = lambda_returns(data["step_rewards"], self.value(fine[1:]),
+                                         step_discount, step_lambda)
+                order = rng.permutation(targets.size)
+                self.v_net.partial_fit(fine_scaled[order], targets[order, None])
+                advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
+            order = rng.permutation(advantage.size)
+            self.q_net.partial_fit(inputs[order], advantage[order, None])
 
     # ----------------------------------------------------------------- files
     def nets(self) -> dict[str, NGnet]:

@@ -28,14 +28,15 @@ BEHAVIOUR_NOISE = 4.0  # N m: enough to topple the pendulum now and then, so tes
 MC_ROLLOUTS = 16
 HORIZON_SECONDS = 5.0  # Monte-Carlo returns are truncated here (gamma^500 = 0.007)
 
-VARIANTS = {  # config overrides, as `emrl train --set` takes them
-    "faithful": dict(hold="1", trace_lambda="0", replay_sweeps="0"),
-    "traces": dict(hold="1", trace_lambda="0.8", replay_sweeps="1"),
-    "replay": dict(hold="1", trace_lambda="0", replay_sweeps="3"),
-    "hold": dict(hold="10", trace_lambda="0", replay_sweeps="0"),
-    "hold+traces+replay": dict(hold="10", trace_lambda="0.8", replay_sweeps="3"),
-    "V+A+hold+traces+replay": dict(hold="10", trace_lambda="0.8", replay_sweeps="3",
-                                   advantage_critic="true"),
+VARIANTS = {  # config overrides on the pendulum's defaults, as `emrl train --set` takes them
+    "faithful (13)": dict(hold="1", trace_lambda="0", replay_sweeps="0",
+                          advantage_critic="false"),
+    "traces": dict(hold="1", trace_lambda="0.8", replay_sweeps="1", advantage_critic="false"),
+    "replay": dict(hold="1", trace_lambda="0", replay_sweeps="3", advantage_critic="false"),
+    "hold 10": dict(hold="10", trace_lambda="0", replay_sweeps="0", advantage_critic="false"),
+    "hold+traces+replay": dict(hold="10", trace_lambda="0.95", replay_sweeps="3",
+                               advantage_critic="false"),
+    "V+A (default)": dict(),
 }
 
 

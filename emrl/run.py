@@ -54,6 +54,7 @@ def run_episode(env, agent: Agent, rng: np.random.Generator) -> Episode:
     time_step = env.reset()
     state = observation_vector(time_step.observation)
     episode.states.append(state)
+    episode.step_states.append(state)
     while not time_step.last():
         action, log_density = agent.act(state, rng)  # 1-1
         reward, discount = 0.0, 1.0
@@ -62,6 +63,7 @@ def run_episode(env, agent: Agent, rng: np.random.Generator) -> Episode:
             reward += discount * time_step.reward
             discount *= cfg.gamma
             episode.step_rewards.append(time_step.reward)
+            episode.step_states.append(observation_vector(time_step.observation))
             if time_step.last():
                 break
         next_state = observation_vector(time_step.observation)

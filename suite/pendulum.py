@@ -10,8 +10,9 @@ from dm_control.suite import base
 from suite import common
 
 _DEFAULT_TIME_LIMIT = 7.0  # seconds, the paper's episode length
-# Reward (23) widths; the paper does not give them. Chosen here: the reward falls to
-# 1/e at |q| = 1 rad or |qdot| = sqrt(10) rad/s.
+# Reward (23) widths; the paper does not give them. Chosen here: the reward falls to 1/e at
+# |q| = 2 rad or |qdot| = 6.3 rad/s, so that it still slopes at the bottom (0.085 there).
+# With nu1 = 1 it is below 0.01 for |q| > 2.15 rad (5e-5 at the bottom): no slope to follow.
 _DEFAULT_NU1 = 4.0
 _DEFAULT_NU2 = 40.0
 # "Released from the vicinity of the upright position": q ~ U(-0.3, 0.3) rad, still.

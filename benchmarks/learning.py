@@ -1,0 +1,77 @@
+"""Episodes-to-success over seeds, per task, actor and critic, next to the paper's numbers.
+
+    python benchmarks/learning.py [--seeds 10] [--episodes 40] [--workers 2]
+        [--tasks pendulum/swingup,acrobot/balance] [--actors softmax,gradient]
+        [--critics best,faithful] [--out runs/learning]
+
+Each (task, actor, critic, seed) is a run folder under --out, trained by the same code path as
+`emrl train` (without media); a finished run is read back, not redone. Success is defined once,
+in emrl/evaluation.py. Seeds are 0 .. N-1; none was used to choose a constant.
+"""
+
+import argparse
+import itertools
+import multiprocessing
+import pathlib
+
+import numpy as np
+
+from emrl import config, run
+
+PAPER = {("pendulum/swingup", "softmax"): 17, ("acrobot/balance", "softmax"): 18,
+         ("pendulum/swingup", "gradient"): 40, ("acrobot/balance", "gradient"): 37}
+
+
+def one_run(job) -> tuple:
+    task, actor, critic, seed, episodes, out = job
+    folder = pathlib.Path(out) / f"{task.replace('/', '-')}-{actor}-{critic}-seed{seed}"
+    progress = folder / "progress.csv"
+    if progress.exists() and len(run.read_progress(progress)) == episodes:
+        rows = run.read_progress(progress)
+    else:
+        domain, name = task.split("/")
+        cfg = config.default_config(domain, name, actor=actor, critic=critic)
+        run.prepare_run_folder(folder, overwrite=True)
+        rows = run.train(cfg, seed, episodes, folder, media=False)
+    return (task, actor, critic, seed, run.episodes_to_success(rows),
+            rows[-1]["success_fraction"], max(row["success_fraction"] for row in rows),
+            float(np.mean([row["hanging_success"] for row in rows[-5:]])),
+            rows[-1]["wall_time"])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--tasks", default="pendulum/swingup,acrobot/balance")
+    parser.add_argument("--actors", default="softmax,gradient")
+    parser.add_argument("--critics", default="best,faithful")
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/learning"))
+    args = parser.parse_args()
+    jobs = [(task, actor, critic, seed, args.episodes, str(args.out))
+            for task, actor, critic, seed in itertools.product(
+                args.tasks.split(","), args.actors.split(","), args.critics.split(","),
+                range(args.seeds))]
+    with multiprocessing.get_context("fork").Pool(args.workers) as pool:
+        results = pool.map(one_run, jobs, chunksize=1)
+    print(f"{'task':<17} {'actor':<9} {'critic':<9} {'median':>6} {'IQR':>11} "
+          f"{'solved':>7} {'final succ':>10} {'best succ':>9} {'hanging':>7} {'paper':>5} "
+          f"{'s/run':>6}")
+    for (task, actor, critic), group in itertools.groupby(results, key=lambda r: r[:3]):
+        group = list(group)
+        episodes = [r[4] for r in group]
+        solved = [e for e in episodes if e is not None]
+        filled = np.array([e if e is not None else np.inf for e in episodes], float)
+        median = np.median(filled)
+        q1, q3 = np.percentile(filled, [25, 75])
+        iqr = f"{q1:.0f}-{q3:.0f}" if np.isfinite(q3) else f"{q1:.0f}-never"
+        print(f"{task:<17} {actor:<9} {critic:<9} "
+              f"{median if np.isfinite(median) else 'never':>6} {iqr:>11} "
+              f"{len(solved):>3}/{len(group):<3} {np.median([r[5] for r in group]):>10.2f} "
+              f"{np.median([r[6] for r in group]):>9.2f} {np.mean([r[7] for r in group]):>7.2f} "
+              f"{PAPER.get((task, actor), ''):>5} {np.mean([r[8] for r in group]):>6.0f}")
+
+
+if __name__ == "__main__":
+    main()

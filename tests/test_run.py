@@ -1,0 +1,106 @@
+"""`emrl train` / `emrl evaluate` and the run folder: files, refusal, determinism, loading."""
+
+import csv
+
+import numpy as np
+import pytest
+
+import suite
+from emrl import cli, run
+
+
+@pytest.fixture(scope="module")
+def pendulum_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "pendulum"
+    assert cli.main(["train", "pendulum", "swingup", "--episodes", "2", "--seed", "3",
+                     "--out", str(out)]) == 0
+    return out
+
+
+def test_train_writes_the_run_folder(pendulum_run):
+    for name in run.RUN_FILES:
+        assert (pendulum_run / name).stat().st_size > 0, name
+    with open(pendulum_run / "progress.csv", newline="") as file:
+        reader = csv.DictReader(file)
+        assert tuple(reader.fieldnames) == run.PROGRESS_FIELDS
+        rows = list(reader)
+    assert [row["episode"] for row in rows] == ["1", "2"]
+    assert all(0.0 <= float(row["success_fraction"]) <= 1.0 for row in rows)
+
+
+def test_load_agent_acts_like_the_trained_deterministic_actor(pendulum_run):
+    loaded = run.load_agent(pendulum_run)
+    assert loaded.episode == 2 and loaded.config.domain == "pendulum"
+    env = suite.load("pendulum", "swingup", task_kwargs={"init": "uniform", "random": 1})
+    time_step = env.reset()
+    for _ in range(50):
+        action = loaded.act(time_step.observation)
+        assert action.shape == (1,) and abs(action[0]) <= 5.0
+        state = run.observation_vector(time_step.observation)
+        assert action[0] == loaded.agent.actor.deterministic(state[None])[0]
+        time_step = env.step(action)
+
+
+def test_evaluate_prints_the_success_figures(pendulum_run, capsys):
+    assert cli.main(["evaluate", str(pendulum_run)]) == 0
+    printed = dict(line.split(": ", 1) for line in capsys.readouterr().out.splitlines())
+    assert printed["episode"] == "2"
+    last = run.read_progress(pendulum_run / "progress.csv")[-1]
+    assert float(printed["success_fraction"]) == pytest.approx(last["success_fraction"])
+    assert float(printed["mean_return"]) == pytest.approx(last["eval_mean_return"])
+
+
+def test_existing_run_is_not_overwritten(pendulum_run, capsys):
+    before = (pendulum_run / "progress.csv").read_text()
+    assert cli.main(["train", "pendulum", "swingup", "--episodes", "1",
+                     "--out", str(pendulum_run)]) == 2
+    assert "already holds a run" in capsys.readouterr().err
+    assert (pendulum_run / "progress.csv").read_text() == before
+
+
+def test_same_seed_same_results_different_seed_different(tmp_path):
+    def progress(seed):
+        rows = run.train(run_config(), seed, episodes=2)
+        return [{k: v for k, v in row.items() if k != "wall_time"} for row in rows]
+
+    assert progress(5) == progress(5)
+    assert progress(5) != progress(6)
+
+
+def run_config():
+    from emrl.config import default_config
+
+    return default_config("pendulum", "swingup")
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["train", "cartpole", "swingup", "--out", "x"], "no learner config"),
+    (["train", "pendulum", "swingup", "--out", "x", "--set", "gama=0.9"], "unknown config key"),
+    (["train", "pendulum", "swingup", "--out", "x", "--set", "gamma=2"], "gamma"),
+    (["train", "pendulum", "swingup", "--out", "x", "--set", "gamma"], "KEY=VALUE"),
+    (["evaluate", "nowhere"], "no such file"),
+])
+def test_bad_train_and_evaluate_input_is_one_line(argv, message, capsys, tmp_path,
+                                                  monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(argv) == 2
+    error = capsys.readouterr().err
+    assert message in error and error.count("\n") == 1
+    assert not (tmp_path / "x").exists()
+
+
+def test_episodes_to_success_is_the_first_solved_episode():
+    rows = [{"episode": 1, "solved": 0}, {"episode": 2, "solved": 1}, {"episode": 3, "solved": 1}]
+    assert run.episodes_to_success(rows) == 2
+    assert run.episodes_to_success(rows[:1]) is None
+
+
+def test_corrupt_agent_files_are_refused(tmp_path, pendulum_run):
+    truncated = tmp_path / "agent.npz"
+    truncated.write_bytes((pendulum_run / "agent.npz").read_bytes()[:200])
+    with pytest.raises(ValueError, match="not a readable"):
+        run.load_agent(truncated)
+    other = tmp_path / "other.npz"
+    np.savez(other, kind=np.array("emrl.NGnet"))
+    with pytest.raises(ValueError, match="not an emrl agent"):
+        run.load_agent(other)
