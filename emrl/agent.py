@@ -76,6 +76,7 @@ class Agent:
         for name, net in self.nets().items():
             for key, value in net.state_dict().items():
                 arrays[f"{name}/{key}"] = value
+        arrays["critic_buffer"] = self.critic.buffer
         arrays["agent_config"] = np.array(self.config.to_json())
         arrays["torque_limit"] = np.array(self.torque_limit)
         return arrays
@@ -92,6 +93,7 @@ class Agent:
             owner = agent.critic if name.startswith("critic") else agent.actor
             attribute = {"critic_q": "q_net", "critic_v": "v_net", "actor": "net"}[name]
             setattr(owner, attribute, restored)
+        agent.critic.buffer = np.array(arrays["critic_buffer"], dtype=float)
         return agent
 
 

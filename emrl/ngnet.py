@@ -33,12 +33,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import pathlib
-import tempfile
-import zipfile
 
 import numpy as np
+
+from emrl import npzfile
 
 FORMAT_VERSION = 1
 _KIND = "emrl.NGnet"
@@ -493,35 +491,12 @@ class NGnet:
 
     def save(self, path) -> None:
         """Writes the full state to `.npz` (atomically: temporary file, then rename)."""
-        path = pathlib.Path(path)
-        arrays = self.state_dict()
-        arrays["format_version"] = np.array(FORMAT_VERSION)
-        arrays["kind"] = np.array(_KIND)
-        handle, temporary = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-        try:
-            with os.fdopen(handle, "wb") as file:
-                np.savez(file, **arrays)
-            os.replace(temporary, path)
-        except BaseException:
-            pathlib.Path(temporary).unlink(missing_ok=True)
-            raise
+        npzfile.save(path, self.state_dict(), _KIND, FORMAT_VERSION)
 
     @classmethod
     def load(cls, path) -> NGnet:
         """Reads a network written by `save`; a bad file raises ValueError naming it."""
-        path = pathlib.Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                arrays = {key: archive[key] for key in archive.files}
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
-            raise ValueError(f"{path}: not a readable .npz file ({error})") from None
-        kind = str(arrays.get("kind", ""))
-        if kind != _KIND:
-            raise ValueError(f"{path}: holds {kind or 'no kind'}, not an NGnet")
-        version = int(arrays.get("format_version", -1))
-        if version != FORMAT_VERSION:
-            raise ValueError(f"{path}: NGnet format version {version}; this emrl reads "
-                             f"{FORMAT_VERSION}")
+        arrays = npzfile.load(path, _KIND, FORMAT_VERSION, "an NGnet")
         try:
             return cls.from_state_dict(arrays)
         except (KeyError, ValueError, np.linalg.LinAlgError) as error:

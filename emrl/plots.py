@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import pathlib
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from suite.rendering import save_figure  # sets matplotlib's Agg backend
 
 
 def learning_curve(rows: list[dict], path, title: str = "") -> pathlib.Path:
@@ -33,9 +32,4 @@ def learning_curve(rows: list[dict], path, title: str = "") -> pathlib.Path:
     ax_success.legend(loc="upper left", fontsize=8)
     if title:
         ax_return.set_title(title)
-    figure.tight_layout()
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)

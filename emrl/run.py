@@ -13,13 +13,12 @@ import json
 import os
 import pathlib
 import platform
-import tempfile
 import time
 
 import numpy as np
 
 import suite
-from emrl import evaluation
+from emrl import evaluation, npzfile
 from emrl.agent import Agent, Episode
 from emrl.config import AgentConfig
 from suite import rollout
@@ -89,46 +88,10 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def atomic_savez(path: pathlib.Path, arrays: dict[str, np.ndarray]) -> None:
-    """Writes an .npz through a temporary file and a rename, so a crash leaves the old one."""
-    handle, temporary = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-    try:
-        with os.fdopen(handle, "wb") as file:
-            np.savez(file, **arrays)
-        os.replace(temporary, path)
-    except BaseException:
-        pathlib.Path(temporary).unlink(missing_ok=True)
-        raise
-
-
 def save_agent(path: pathlib.Path, agent: Agent, episode: int) -> None:
-    """Writes the agent with its format version, kind and episode counter."""
-    arrays = agent.state_arrays()
-    arrays.update(format_version=np.array(AGENT_FORMAT_VERSION), kind=np.array(AGENT_KIND),
-                  episode=np.array(episode))
-    atomic_savez(path, arrays)
-
-
-def load_agent_arrays(path) -> dict[str, np.ndarray]:
-    """Reads an agent file; a missing, corrupt, wrong-kind or newer file raises ValueError."""
-    path = pathlib.Path(path)
-    if path.is_dir():
-        path = path / "agent.npz"
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {key: archive[key] for key in archive.files}
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such file") from None
-    except Exception as error:  # zipfile, OSError, ValueError: all mean a broken file here
-        raise ValueError(f"{path}: not a readable .npz file ({type(error).__name__})") from None
-    kind = str(arrays.get("kind", ""))
-    if kind != AGENT_KIND:
-        raise ValueError(f"{path}: holds {kind or 'no kind'}, not an emrl agent")
-    version = int(arrays.get("format_version", -1))
-    if version != AGENT_FORMAT_VERSION:
-        raise ValueError(f"{path}: agent format version {version}; this emrl reads "
-                         f"{AGENT_FORMAT_VERSION}")
-    return arrays
+    """Writes the agent with its format version, kind and episode counter, atomically."""
+    arrays = {**agent.state_arrays(), "episode": np.array(episode)}
+    npzfile.save(path, arrays, AGENT_KIND, AGENT_FORMAT_VERSION)
 
 
 class LoadedAgent:
@@ -149,7 +112,10 @@ class LoadedAgent:
 
 def load_agent(path) -> LoadedAgent:
     """Loads `agent.npz` (or a run folder holding one)."""
-    arrays = load_agent_arrays(path)
+    path = pathlib.Path(path)
+    if path.is_dir():
+        path = path / "agent.npz"
+    arrays = npzfile.load(path, AGENT_KIND, AGENT_FORMAT_VERSION, "an emrl agent")
     try:
         agent = Agent.from_state_arrays(arrays)
     except (KeyError, ValueError, np.linalg.LinAlgError) as error:

@@ -38,6 +38,16 @@ def _set_state(physics, qpos: np.ndarray, data: mujoco.MjData | None = None) -> 
     return data
 
 
+def save_figure(figure, path) -> pathlib.Path:
+    """Lays out, writes and closes a matplotlib figure; returns the path."""
+    figure.tight_layout()
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path
+
+
 def frame_indices(trajectory: Trajectory, interval: float) -> np.ndarray:
     """Indices of the states at t = 0, interval, 2 interval, ... within the trajectory."""
     dt = float(np.median(np.diff(trajectory.times)))
@@ -119,12 +129,7 @@ def write_strip(physics, trajectory: Trajectory, path, interval: float = 0.25,
         ax.set_title(f"{trajectory.times[index] - trajectory.times[0]:.2f} s", fontsize=8)
     if title:
         figure.suptitle(title)
-    figure.tight_layout()
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
 
 
 def write_time_series(trajectory: Trajectory, path, joint_names, title: str = "") -> pathlib.Path:
@@ -142,9 +147,4 @@ def write_time_series(trajectory: Trajectory, path, joint_names, title: str = ""
     ax_control.set_xlabel("time (s)")
     if title:
         ax_angle.set_title(title)
-    figure.tight_layout()
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
