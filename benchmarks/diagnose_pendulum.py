@@ -1,0 +1,102 @@
+"""Why a pendulum run fails: success by initial energy, and the actor with an oracle critic.
+
+    python benchmarks/diagnose_pendulum.py energy RUN_FOLDER
+    python benchmarks/diagnose_pendulum.py oracle [--episodes 12] [--seed 0] [--set K=V ...]
+
+`energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
+start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome,
+and the actor's torque at rest hanging.
+
+`oracle`: the soft-max actor learning as in training, but with the learned critic replaced by
+Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then follow it for
+3 s): separates what the actor can do from what the critic gives it.
+"""
+
+import argparse
+
+import numpy as np
+
+import suite
+from emrl import config as config_lib
+from emrl import evaluation, run
+from emrl.agent import Agent
+from suite import rollout
+
+_HORIZON = 300  # control steps of the oracle's returns
+
+
+def energy(folder: str) -> None:
+    loaded = run.load_agent(folder)
+    policy = loaded.agent.deterministic_policy
+    env = suite.load("pendulum", "swingup")
+    qpos, qvel = evaluation.initial_states(env, "pendulum")
+    out = rollout.batch_rollout(env, policy, qpos, qvel, rollout.episode_steps(env))
+    final = int(round(evaluation.FINAL_SECONDS / env.control_timestep()))
+    success = evaluation.rollout_success("pendulum", out["qpos"], out["qvel"], final)
+    start_energy = 0.5 * qvel[:, 0] ** 2 + 9.8 * (np.cos(qpos[:, 0]) - 1.0)
+    print(f"{'q0':>6} {'qdot0':>6} {'energy J':>8}  outcome")
+    for i in np.argsort(start_energy):
+        print(f"{qpos[i, 0]:>6.2f} {qvel[i, 0]:>6.2f} {start_energy[i]:>8.1f}  "
+              f"{'success' if success[i] else 'fail'}")
+    print(f"torque at rest hanging: {policy(np.array([[-np.pi, 0.0]]))[0, 0]:.4f} N m")
+
+
+class OracleCritic:
+    """Monte-Carlo Q of the agent's current deterministic actor, for the actor's quadrature."""
+
+    def __init__(self, agent: Agent, env):
+        self.agent, self.env = agent, env
+
+    def q_grid(self, states: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        n, j, hold = states.shape[0], grid.size, self.agent.config.hold
+        first = np.tile(grid, n)[:, None]
+        clock = {"step": 0}
+
+        def policy(observations):
+            clock["step"] += 1
+            if clock["step"] <= hold:
+                return first
+            return self.agent.deterministic_policy(observations)
+
+        out = rollout.batch_rollout(self.env, policy, np.repeat(states[:, :1], j, axis=0),
+                                    np.repeat(states[:, 1:], j, axis=0), _HORIZON)
+        discounts = self.agent.config.gamma ** np.arange(_HORIZON)
+        return (out["rewards"] @ discounts).reshape(n, j)
+
+
+def oracle(episodes: int, seed: int, overrides: dict) -> None:
+    cfg = config_lib.with_overrides(config_lib.default_config("pendulum", "swingup"),
+                                    {"online_critic": "false", **overrides})
+    rng = np.random.default_rng(seed)
+    env = run.make_env(cfg, int(rng.integers(2**31)))
+    agent = Agent(cfg, env.physics.torque_limit())
+    eval_env = suite.load("pendulum", "swingup")
+    critic = OracleCritic(agent, eval_env)
+    for number in range(1, episodes + 1):
+        data = run.run_episode(env, agent, rng).arrays()
+        agent.actor.learn(data["states"][:-1], data["actions"], data["log_densities"], critic,
+                          rng)
+        result = evaluation.evaluate(eval_env, "pendulum", agent.deterministic_policy)
+        print(f"episode {number:>3}: success {result.success_fraction:.2f}, hanging "
+              f"{'yes' if result.hanging_success else 'no'}, solved "
+              f"{'yes' if result.solved else 'no'}", flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    energy_parser = commands.add_parser("energy")
+    energy_parser.add_argument("run")
+    oracle_parser = commands.add_parser("oracle")
+    oracle_parser.add_argument("--episodes", type=int, default=12)
+    oracle_parser.add_argument("--seed", type=int, default=0)
+    oracle_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args()
+    if args.command == "energy":
+        energy(args.run)
+    else:
+        oracle(args.episodes, args.seed, dict(item.split("=", 1) for item in args.set))
+
+
+if __name__ == "__main__":
+    main()

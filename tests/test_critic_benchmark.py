@@ -1,0 +1,26 @@
+"""A test-sized run of the critic-accuracy benchmark (benchmarks/critic_accuracy.py)."""
+
+import numpy as np
+
+from emrl import critic_benchmark as cb
+
+
+def test_holding_the_action_makes_its_effect_visible_to_monte_carlo():
+    held = cb.make_test_set(cb.variant_config(cb.VARIANTS["hold 10"]), 8, 12, seed=7)
+    single = cb.make_test_set(cb.variant_config(cb.VARIANTS["faithful (13)"]), 8, 12, seed=7)
+    # Holding +-umax/2 for 0.1 s instead of 0.01 s moves Q_MC by several times more.
+    assert np.mean(np.abs(held.slope_difference)) > 3 * np.mean(np.abs(single.slope_difference))
+    assert np.all(held.pair_q > 0) and np.all(held.pair_q < 1 / (1 - 0.99))
+
+
+def test_default_critic_is_scored_against_monte_carlo():
+    config = cb.variant_config(cb.VARIANTS["V+A (default)"])
+    tests = cb.make_test_set(config, 10, 10, seed=8)
+    scores = cb.evaluate_variant(config, episodes=2, seed=1, tests=tests)
+    assert len(scores) == 2
+    for score in scores:
+        assert -1.0 <= score["correlation"] <= 1.0
+        assert 0.0 <= score["slope_sign"] <= 1.0
+        assert np.isfinite(score["rmse"]) and score["slope_ratio"] >= 0.0
+    # After two episodes of data the critic's level is within a third of Monte Carlo's.
+    assert scores[-1]["rmse"] < np.mean(tests.pair_q) / 3
