@@ -41,6 +41,8 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a config value, e.g. temperature=0.3 (repeatable)")
     train.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
+    train.add_argument("--resume", action="store_true",
+                       help="continue the run in --out (its own config and seed) to --episodes")
     train.add_argument("--no-media", action="store_true", help="skip the video and pictures")
 
     evaluate = commands.add_parser("evaluate", help="evaluate a run folder's deterministic actor")
@@ -92,21 +94,28 @@ def _overrides(items: list[str]) -> dict[str, str]:
 def _train(args) -> None:
     from emrl import config, run
 
-    resolved = config.with_overrides(
-        config.default_config(args.domain, args.task, actor=args.actor, critic=args.critic),
-        _overrides(args.set))
-    run.prepare_run_folder(args.out, overwrite=args.overwrite)
+    if args.resume and args.overwrite:
+        raise ValueError("--resume and --overwrite exclude each other")
+    if not args.resume:
+        resolved = config.with_overrides(
+            config.default_config(args.domain, args.task, actor=args.actor, critic=args.critic),
+            _overrides(args.set))
+        run.prepare_run_folder(args.out, overwrite=args.overwrite)
     from tqdm import tqdm
 
     with tqdm(total=args.episodes, unit="episode", desc=f"{args.domain}.{args.task}") as bar:
         def progress(row):
+            bar.n = row["episode"]
             bar.set_postfix(ret=f"{row['train_return']:.0f}",
                             success=f"{row['success_fraction']:.2f}",
                             units=f"{row['critic_units']}/{row['actor_units']}")
-            bar.update()
 
-        rows = run.train(resolved, args.seed, args.episodes, args.out, progress=progress,
-                         media=not args.no_media)
+        if args.resume:
+            rows = run.resume(args.out, args.episodes, progress=progress,
+                              media=not args.no_media)
+        else:
+            rows = run.train(resolved, args.seed, args.episodes, args.out, progress=progress,
+                             media=not args.no_media)
     solved = run.episodes_to_success(rows)
     print(f"solved at episode {solved}" if solved else f"not solved in {args.episodes} episodes")
     for path in sorted(args.out.iterdir()):

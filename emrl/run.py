@@ -88,9 +88,14 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def save_agent(path: pathlib.Path, agent: Agent, episode: int) -> None:
-    """Writes the agent with its format version, kind and episode counter, atomically."""
-    arrays = {**agent.state_arrays(), "episode": np.array(episode)}
+def save_agent(path: pathlib.Path, agent: Agent, episode: int, rng: np.random.Generator,
+               env) -> None:
+    """Writes the learner's full state (agent, episode counter, generator states) atomically."""
+    _, keys, position, has_gauss, cached = env.task.random.get_state()
+    arrays = {**agent.state_arrays(), "episode": np.array(episode),
+              "rng_state": np.array(json.dumps(rng.bit_generator.state)),
+              "task_random_keys": keys,
+              "task_random_meta": np.array(json.dumps([position, has_gauss, cached]))}
     npzfile.save(path, arrays, AGENT_KIND, AGENT_FORMAT_VERSION)
 
 
@@ -124,23 +129,27 @@ def load_agent(path) -> LoadedAgent:
 
 
 def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | None = None,
-          progress=None, media: bool = True) -> list[dict]:
-    """Trains for `episodes`; writes the run folder `out` if given; returns the progress rows.
+          progress=None, media: bool = True, resume: bool = False) -> list[dict]:
+    """Trains to `episodes`; writes the run folder `out` if given; returns the progress rows.
 
-    `progress(row)` is called after each episode (the command line's progress bar).
+    `progress(row)` is called after each episode (the command line's progress bar). With
+    `resume`, the learner's full state is read back from `out` and training goes on from the
+    episode it holds, giving exactly the results of an uninterrupted run.
     """
     rng = np.random.default_rng(seed)
     env = make_env(config, int(rng.integers(2**31)))
     eval_env = suite.load(config.domain, config.task)
     agent = Agent(config, env.physics.torque_limit())
-    if out is not None:
+    rows = []
+    if resume:
+        agent, rows = _restore(out, rng, env)
+    elif out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(
             {"config": config.to_dict(), "seed": seed, "episodes": episodes,
              "versions": package_versions()}, indent=2))
-    rows = []
-    start = time.perf_counter()
-    for number in range(1, episodes + 1):
+    start = time.perf_counter() - (rows[-1]["wall_time"] if rows else 0.0)
+    for number in range(len(rows) + 1, episodes + 1):
         episode = run_episode(env, agent, rng)
         diagnostics = agent.learn_episode(episode, rng)  # III-D 2
         result = evaluation.evaluate(eval_env, config.domain, agent.deterministic_policy)
@@ -152,14 +161,35 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
                "actor_units": agent.actor.net.n_units, **diagnostics,
                "wall_time": time.perf_counter() - start}
         rows.append(row)
-        if out is not None:
-            save_agent(out / "agent.npz", agent, number)
+        if out is not None:  # progress first: a kill between the two redoes this episode
             write_progress(out / "progress.csv", rows)
+            save_agent(out / "agent.npz", agent, number, rng, env)
         if progress is not None:
             progress(row)
     if out is not None and media:
         write_run_media(out, agent, rows)
     return rows
+
+
+def _restore(out: pathlib.Path, rng: np.random.Generator, env) -> tuple[Agent, list[dict]]:
+    """The agent, generator states and progress rows of an interrupted run folder."""
+    arrays = npzfile.load(out / "agent.npz", AGENT_KIND, AGENT_FORMAT_VERSION, "an emrl agent")
+    agent = Agent.from_state_arrays(arrays)
+    rng.bit_generator.state = json.loads(str(arrays["rng_state"]))
+    position, has_gauss, cached = json.loads(str(arrays["task_random_meta"]))
+    env.task.random.set_state(("MT19937", arrays["task_random_keys"], position, has_gauss,
+                               cached))
+    rows = read_progress(out / "progress.csv")[:int(arrays["episode"])]
+    return agent, rows
+
+
+def resume(out: pathlib.Path, episodes: int, progress=None, media: bool = True) -> list[dict]:
+    """Continues the run in `out` to `episodes` with the config and seed it was started with."""
+    if not (out / "config.json").exists() or not (out / "agent.npz").exists():
+        raise ValueError(f"{out} holds no run to resume (no config.json and agent.npz)")
+    saved = json.loads((out / "config.json").read_text())
+    config = AgentConfig.from_dict(saved["config"])
+    return train(config, int(saved["seed"]), episodes, out, progress, media, resume=True)
 
 
 def prepare_run_folder(out: pathlib.Path, overwrite: bool = False) -> None:
@@ -203,9 +233,17 @@ def write_progress(path: pathlib.Path, rows: list[dict]) -> None:
 
 
 def read_progress(path) -> list[dict]:
-    """Reads a progress.csv as a list of dicts of floats."""
+    """Reads a progress.csv as a list of dicts of numbers (ints where written as ints)."""
     with open(path, newline="") as file:
-        return [{key: float(value) for key, value in row.items()} for row in csv.DictReader(file)]
+        return [{key: _number(value) for key, value in row.items()}
+                for row in csv.DictReader(file)]
+
+
+def _number(text: str):
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
 
 
 def episodes_to_success(rows: list[dict]) -> int | None:

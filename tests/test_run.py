@@ -104,3 +104,48 @@ def test_corrupt_agent_files_are_refused(tmp_path, pendulum_run):
     np.savez(other, kind=np.array("emrl.NGnet"))
     with pytest.raises(ValueError, match="not an emrl agent"):
         run.load_agent(other)
+
+
+def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
+    """SIGKILL `emrl train` mid-run, resume it: progress and agent match a run never killed."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    def command(out, *extra):
+        return [sys.executable, "-m", "emrl.cli", "train", "pendulum", "swingup", "--episodes",
+                "4", "--seed", "2", "--no-media", "--out", str(out), *extra]
+
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    subprocess.run(command(whole), check=True, capture_output=True)
+    process = subprocess.Popen(command(killed), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    progress = killed / "progress.csv"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and process.poll() is None:
+        if progress.exists() and len(run.read_progress(progress)) >= 2:
+            break
+        time.sleep(0.05)
+    assert process.poll() is None, "the run ended before it could be killed"
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert len(run.read_progress(progress)) < 4
+    subprocess.run(command(killed, "--resume"), check=True, capture_output=True)
+
+    def without_time(path):
+        return [{k: v for k, v in row.items() if k != "wall_time"}
+                for row in run.read_progress(path / "progress.csv")]
+
+    assert without_time(killed) == without_time(whole)
+    with np.load(whole / "agent.npz") as a, np.load(killed / "agent.npz") as b:
+        assert sorted(a.files) == sorted(b.files)
+        for key in a.files:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_resume_needs_a_run(tmp_path, capsys):
+    assert cli.main(["train", "pendulum", "swingup", "--episodes", "2", "--resume",
+                     "--out", str(tmp_path / "none")]) == 2
+    assert "no run to resume" in capsys.readouterr().err
