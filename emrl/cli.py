@@ -19,18 +19,21 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="emrl", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     commands.add_parser("tasks", help="list the suite's tasks")
-    render = commands.add_parser("render", help="render a policy's episode: video, stroboscope, plot")
+    render = commands.add_parser("render",
+                                 help="render a policy's episode: video, stroboscope, plot")
     render.add_argument("domain")
     render.add_argument("task")
     render.add_argument("--policy", choices=_RENDER_POLICIES, default="reference")
-    render.add_argument("--init", help="initial state of the task (pendulum: upright, bottom, uniform)")
+    render.add_argument("--init",
+                        help="initial state of the task (pendulum: upright, bottom, uniform)")
     render.add_argument("--seed", type=int, default=0, help="seed of the task's initial state")
     render.add_argument("--video", type=pathlib.Path, help="MP4 path")
     render.add_argument("--strobe", type=pathlib.Path,
                         help="stroboscope PNG path; writes PATH (time strip) and PATH-ghosts.png")
     render.add_argument("--plot", type=pathlib.Path, help="time-series PNG path")
 
-    train = commands.add_parser("train", help="train the on-line EM actor-critic; write a run folder")
+    train = commands.add_parser("train",
+                                help="train the on-line EM actor-critic; write a run folder")
     train.add_argument("domain")
     train.add_argument("task")
     train.add_argument("--episodes", type=_positive_int, default=30)

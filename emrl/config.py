@@ -34,7 +34,6 @@ class AgentConfig:
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
-    fitted_q: bool = False  # V + A toward (13) on the buffer, Q of Omega [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
@@ -59,6 +58,10 @@ class AgentConfig:
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}; "
                                  f"got {getattr(self, name)!r}")
+        if self.train_init != "default" and (self.domain != "pendulum" or self.train_init not in
+                                             ("upright", "bottom", "uniform")):
+            raise ValueError(f"train_init must be default (or, for the pendulum, upright, "
+                             f"bottom or uniform); got {self.train_init!r}")
         checks = {
             "gamma": 0 < self.gamma < 1,
             "temperature": self.temperature > 0,
@@ -116,8 +119,9 @@ def _faithful(config: AgentConfig) -> AgentConfig:
 
 
 _TASK_DEFAULTS = {
-    ("pendulum", "swingup"): dict(state_scale=(3.1416, 8.0), initial_exploration=2.5, actor_grid=13,
-                                  temperature=0.5, gradient_step=2.0, gradient_noise=1.5),
+    ("pendulum", "swingup"): dict(state_scale=(3.1416, 8.0), initial_exploration=2.5,
+                                  actor_grid=13, temperature=0.5, gradient_step=2.0,
+                                  gradient_noise=1.5),
     ("acrobot", "balance"): dict(state_scale=(0.3, 0.6, 2.0, 4.0), initial_exploration=3.0,
                                  temperature=0.5, gradient_step=4.0, gradient_noise=2.0,
                                  gamma=0.99),

@@ -140,18 +140,11 @@ class Critic:
             self.buffer[:, s + 3:]
         inputs = self._inputs(b_states, b_actions)
         for _ in range(cfg.replay_sweeps):
-            if cfg.fitted_q:
-                targets = b_rewards + b_discounts * self.q(b_next, omega(b_next))  # (13)
-                order = rng.permutation(targets.size)
-                scaled = b_states / self.state_scale
-                self.v_net.partial_fit(scaled[order], targets[order, None])
-                advantage = targets - self.value(b_states)
-            else:
-                targets = lambda_returns(data["step_rewards"], self.value(fine[1:]),
-                                         step_discount, step_lambda)
-                order = rng.permutation(targets.size)
-                self.v_net.partial_fit(fine_scaled[order], targets[order, None])
-                advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
+            targets = lambda_returns(data["step_rewards"], self.value(fine[1:]), step_discount,
+                                     step_lambda)
+            order = rng.permutation(targets.size)
+            self.v_net.partial_fit(fine_scaled[order], targets[order, None])
+            advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
             order = rng.permutation(advantage.size)
             self.q_net.partial_fit(inputs[order], advantage[order, None])
 

@@ -13,7 +13,8 @@ parameters from them each step (8a), (8d), (8e), (9): with N + 1 <= 7 this is as
 rank-one recursion (8b)-(8c), and it is the same estimator. The solve goes through the
 Cholesky factor of the normalised matrix A_i = <<x~ x~'>>_i / <<1>>_i + diag(r_i I, 0), whose
 top-left Schur complement is the regularised covariance Sigma_i + r_i I, so that
-    x~' A_i^{-1} x~ = 1 + (x - mu_i)' (Sigma_i + r_i I)^{-1} (x - mu_i),   log|A_i| = log|Sigma_i + r_i I|
+    x~' A_i^{-1} x~ = 1 + (x - mu_i)' (Sigma_i + r_i I)^{-1} (x - mu_i),
+    log|A_i| = log|Sigma_i + r_i I|,
 and one factor gives the Mahalanobis distances, the log-determinants (1b) and W~_i (8d).
 
 The numerical traps of on-line EM and their guards (see the notes):
@@ -128,7 +129,8 @@ class NGnet:
     def __init__(self, input_dim: int, output_dim: int, config: NGnetConfig | None = None):
         """An empty network; units come from `add_unit`, `partial_fit` or `fit`."""
         if input_dim < 1 or output_dim < 1:
-            raise ValueError(f"input_dim and output_dim must be >= 1; got {input_dim}, {output_dim}")
+            raise ValueError(f"input_dim and output_dim must be >= 1; "
+                             f"got {input_dim}, {output_dim}")
         self.config = config or NGnetConfig()
         self.input_dim, self.output_dim = int(input_dim), int(output_dim)
         widths = np.atleast_1d(np.asarray(self.config.init_width, float))

@@ -17,7 +17,7 @@ _ACROBOT_R = np.array([[10.0]])
 def linearize(physics, n_sub_steps: int, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """Returns (A, B) of one control step at the physics' state, by central differences."""
     model = physics.model.ptr
-    nq, nu = model.nq, model.nu
+    nq = model.nq
     x0 = np.concatenate([physics.data.qpos, physics.data.qvel])
     u0 = physics.data.ctrl.copy()
     data = mujoco.MjData(model)

@@ -11,7 +11,7 @@ ACROBOT = dict(m1=1.0, m2=1.0, l1=1.0, lc1=0.5, lc2=1.0, i1=0.083, i2=0.33, g=9.
                umax=20.0)
 
 
-def pendulum_qddot(q, qdot, u, m, l, g, mu, umax):
+def pendulum_qddot(q, qdot, u, m, l, g, mu, umax):  # noqa: E741 (the paper's l)
     """m l^2 qddot = -mu qdot + m g l sin q + u, q from the upright."""
     return (-mu * qdot + m * g * l * np.sin(q) + np.clip(u, -umax, umax)) / (m * l**2)
 
