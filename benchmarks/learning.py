@@ -7,6 +7,11 @@
 Each (task, actor, critic, seed) is a run folder under --out, trained by the same code path as
 `emrl train` (without media); a finished run is read back, not redone. Success is defined once,
 in emrl/evaluation.py. Seeds are 0 .. N-1; none was used to choose a constant.
+
+Columns: median and interquartile range of episodes-to-success ("never" = not within the
+budget), seeds solved, median final and best success fraction over the 30 starts, median
+first episode with success fraction >= 0.5, the fraction of seeds whose last five policies
+succeed from hanging still, the paper's episodes, and the mean wall time of a run.
 """
 
 import argparse
@@ -33,10 +38,16 @@ def one_run(job) -> tuple:
         cfg = config.default_config(domain, name, actor=actor, critic=critic)
         run.prepare_run_folder(folder, overwrite=True)
         rows = run.train(cfg, seed, episodes, folder, media=False)
+    half = next((row["episode"] for row in rows if row["success_fraction"] >= 0.5), np.inf)
     return (task, actor, critic, seed, run.episodes_to_success(rows),
             rows[-1]["success_fraction"], max(row["success_fraction"] for row in rows),
             float(np.mean([row["hanging_success"] for row in rows[-5:]])),
-            rows[-1]["wall_time"])
+            rows[-1]["wall_time"], half)
+
+
+def _episodes(value: float) -> str:
+    """An episode count, or "never" for a run not solved within the budget."""
+    return f"{value:.0f}" if np.isfinite(value) else "never"
 
 
 def main() -> None:
@@ -56,20 +67,20 @@ def main() -> None:
     with multiprocessing.get_context("fork").Pool(args.workers) as pool:
         results = pool.map(one_run, jobs, chunksize=1)
     print(f"{'task':<17} {'actor':<9} {'critic':<9} {'median':>6} {'IQR':>11} "
-          f"{'solved':>7} {'final succ':>10} {'best succ':>9} {'hanging':>7} {'paper':>5} "
-          f"{'s/run':>6}")
+          f"{'solved':>7} {'final succ':>10} {'best succ':>9} {'to 50%':>6} {'hanging':>7} "
+          f"{'paper':>5} {'s/run':>6}")
     for (task, actor, critic), group in itertools.groupby(results, key=lambda r: r[:3]):
         group = list(group)
         episodes = [r[4] for r in group]
         solved = [e for e in episodes if e is not None]
         filled = np.array([e if e is not None else np.inf for e in episodes], float)
-        median = np.median(filled)
-        q1, q3 = np.percentile(filled, [25, 75])
-        iqr = f"{q1:.0f}-{q3:.0f}" if np.isfinite(q3) else f"{q1:.0f}-never"
-        print(f"{task:<17} {actor:<9} {critic:<9} "
-              f"{median if np.isfinite(median) else 'never':>6} {iqr:>11} "
+        median, q1, q3 = (_episodes(v) for v in np.percentile(filled, [50, 25, 75],
+                                                                   method="nearest"))
+        print(f"{task:<17} {actor:<9} {critic:<9} {median:>6} {q1 + '-' + q3:>11} "
               f"{len(solved):>3}/{len(group):<3} {np.median([r[5] for r in group]):>10.2f} "
-              f"{np.median([r[6] for r in group]):>9.2f} {np.mean([r[7] for r in group]):>7.2f} "
+              f"{np.median([r[6] for r in group]):>9.2f} "
+              f"{_episodes(np.percentile([r[9] for r in group], 50, method='nearest')):>6} "
+              f"{np.mean([r[7] for r in group]):>7.2f} "
               f"{PAPER.get((task, actor), ''):>5} {np.mean([r[8] for r in group]):>6.0f}")
 
 

@@ -16,8 +16,10 @@ def learning_curve(rows: list[dict], path, title: str = "") -> pathlib.Path:
     figure, (ax_return, ax_success) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
     ax_return.plot(episodes, [row["train_return"] for row in rows], "o-", ms=3,
                    label="training episode (stochastic actor)")
-    ax_return.plot(episodes, [row["hanging_return"] for row in rows], "s-", ms=3,
-                   label="deterministic actor, evaluation start")
+    ax_return.plot(episodes, [row["eval_mean_return"] for row in rows], "s-", ms=3,
+                   label="deterministic actor, mean over the 30 evaluation starts")
+    ax_return.plot(episodes, [row["hanging_return"] for row in rows], "^-", ms=3,
+                   label="deterministic actor from hanging still (acrobot: first start)")
     ax_return.set_ylabel("return")
     ax_return.legend(loc="upper left", fontsize=8)
     ax_success.plot(episodes, [row["success_fraction"] for row in rows], "o-", ms=3,
