@@ -160,6 +160,7 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
                "eval_mean_return": result.mean_return, "critic_units": agent.critic.n_units,
                "actor_units": agent.actor.net.n_units, **diagnostics,
                "wall_time": time.perf_counter() - start}
+        check_finite(agent, number)
         rows.append(row)
         if out is not None:  # progress first: a kill between the two redoes this episode
             write_progress(out / "progress.csv", rows)
@@ -169,6 +170,19 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
     if out is not None and media:
         write_run_media(out, agent, rows)
     return rows
+
+
+class NumericalError(RuntimeError):
+    """A network statistic or parameter became non-finite."""
+
+
+def check_finite(agent: Agent, episode: int) -> None:
+    """Raises NumericalError naming the first non-finite array of the agent's networks."""
+    for name, net in agent.nets().items():
+        for key, value in net.state_dict().items():
+            if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+                raise NumericalError(f"non-finite {name}/{key} after episode {episode}; "
+                                     f"training stopped, the last good checkpoint is kept")
 
 
 def _restore(out: pathlib.Path, rng: np.random.Generator, env) -> tuple[Agent, list[dict]]:

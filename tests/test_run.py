@@ -5,6 +5,7 @@ import csv
 import numpy as np
 import pytest
 
+import emrl
 import suite
 from emrl import cli, run
 
@@ -29,7 +30,7 @@ def test_train_writes_the_run_folder(pendulum_run):
 
 
 def test_load_agent_acts_like_the_trained_deterministic_actor(pendulum_run):
-    loaded = run.load_agent(pendulum_run)
+    loaded = emrl.load_agent(pendulum_run)
     assert loaded.episode == 2 and loaded.config.domain == "pendulum"
     env = suite.load("pendulum", "swingup", task_kwargs={"init": "uniform", "random": 1})
     time_step = env.reset()
@@ -149,3 +150,25 @@ def test_resume_needs_a_run(tmp_path, capsys):
     assert cli.main(["train", "pendulum", "swingup", "--episodes", "2", "--resume",
                      "--out", str(tmp_path / "none")]) == 2
     assert "no run to resume" in capsys.readouterr().err
+
+
+def test_non_finite_statistics_stop_training_and_keep_the_last_checkpoint(tmp_path,
+                                                                          monkeypatch):
+    from emrl.agent import Agent
+
+    learn = Agent.learn_episode
+    calls = {"n": 0}
+
+    def poisoned(self, episode, rng):
+        diagnostics = learn(self, episode, rng)
+        calls["n"] += 1
+        if calls["n"] == 2:
+            self.critic.q_net._stats[0, 0] = np.nan
+        return diagnostics
+
+    monkeypatch.setattr(Agent, "learn_episode", poisoned)
+    out = tmp_path / "run"
+    with pytest.raises(run.NumericalError, match=r"critic_q/stats.*episode 2"):
+        run.train(run_config(), 0, 3, out, media=False)
+    assert run.load_agent(out).episode == 1
+    assert len(run.read_progress(out / "progress.csv")) == 1
