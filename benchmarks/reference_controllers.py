@@ -40,6 +40,18 @@ def main() -> None:
         returns.append(trajectory.episode_return)
     print(f"acrobot.balance: LQR balances {balanced}/{args.episodes} initial states, "
           f"median return {np.median(returns):.1f} over 10 s")
+    for domain, task in suite.ALL_TASKS:
+        print(f"{domain}.{task}: the upright is unstable at {unstable_rate(domain, task):.2f} /s")
+
+
+def unstable_rate(domain: str, task: str) -> float:
+    """The fastest growth rate of the linearised plant at the upright, 1/s."""
+    env = suite.load(domain, task)
+    with env.physics.reset_context():
+        env.physics.data.qpos[:] = 0.0
+    n_sub_steps = int(round(env.control_timestep() / env.physics.timestep()))
+    a, _ = controllers.linearize(env.physics, n_sub_steps)
+    return float(np.log(np.abs(np.linalg.eigvals(a))).max() / env.control_timestep())
 
 
 if __name__ == "__main__":
