@@ -38,7 +38,7 @@ class Agent:
     """On-line EM actor-critic: a critic NGnet for Q and an NGnet actor."""
 
     def __init__(self, config: AgentConfig, torque_limit: float):
-        """A fresh agent: an empty critic and a one-unit actor of wide exploration."""
+        """A fresh agent: an empty critic and an actor of wide exploration."""
         self.config = config
         self.torque_limit = float(torque_limit)
         self.critic = Critic(config, torque_limit)
