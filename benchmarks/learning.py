@@ -6,7 +6,7 @@
 
 Each (task, actor, critic, seed) is a run folder under --out, trained by the same code path as
 `emrl train` (without media); a finished run is read back, not redone. Success is defined once,
-in emrl/evaluation.py. Seeds are 0 .. N-1; none was used to choose a constant.
+in emrl/evaluation.py. Seeds are first-seed .. first-seed + N - 1.
 
 Columns: median and interquartile range of episodes-to-success ("never" = not within the
 budget), seeds solved, median final and best success fraction over the 30 starts, median
@@ -53,6 +53,7 @@ def _episodes(value: float) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--tasks", default="pendulum/swingup,acrobot/balance")
@@ -63,7 +64,7 @@ def main() -> None:
     jobs = [(task, actor, critic, seed, args.episodes, str(args.out))
             for task, actor, critic, seed in itertools.product(
                 args.tasks.split(","), args.actors.split(","), args.critics.split(","),
-                range(args.seeds))]
+                range(args.first_seed, args.first_seed + args.seeds))]
     with multiprocessing.get_context("fork").Pool(args.workers) as pool:
         results = pool.map(one_run, jobs, chunksize=1)
     print(f"{'task':<17} {'actor':<9} {'critic':<9} {'median':>6} {'IQR':>11} "
@@ -74,13 +75,15 @@ def main() -> None:
         episodes = [r[4] for r in group]
         solved = [e for e in episodes if e is not None]
         filled = np.array([e if e is not None else np.inf for e in episodes], float)
+        hanging = (f"{np.mean([r[7] for r in group]):.2f}" if task.startswith("pendulum")
+                   else "-")  # the acrobot has no hanging start
         median, q1, q3 = (_episodes(v) for v in np.percentile(filled, [50, 25, 75],
                                                                    method="nearest"))
         print(f"{task:<17} {actor:<9} {critic:<9} {median:>6} {q1 + '-' + q3:>11} "
               f"{len(solved):>3}/{len(group):<3} {np.median([r[5] for r in group]):>10.2f} "
               f"{np.median([r[6] for r in group]):>9.2f} "
               f"{_episodes(np.percentile([r[9] for r in group], 50, method='nearest')):>6} "
-              f"{np.mean([r[7] for r in group]):>7.2f} "
+              f"{hanging:>7} "
               f"{PAPER.get((task, actor), ''):>5} {np.mean([r[8] for r in group]):>6.0f}")
 
 
