@@ -1,0 +1,32 @@
+"""Random garbage on the command line: always a clean exit code, never a traceback."""
+
+import numpy as np
+import pytest
+
+from emrl import cli, media, run
+
+TOKENS = ["tasks", "render", "train", "evaluate", "pendulum", "swingup", "acrobot", "balance",
+          "cartpole", "--episodes", "--seed", "--out", "--actor", "--critic", "--set",
+          "--policy", "--init", "--video", "--plot", "--strobe", "--resume", "--overwrite",
+          "--bogus", "-x", "0", "-1", "3", "1e9", "nan", "inf", "abc", "softmax", "gradient",
+          "faithful", "best", "zero", "reference", "bottom", "gamma=2", "gamma", "=", "a=b",
+          "temperature=-1", "hold=0", "critic_net.ridge=x", "out/dir", "/proc/nope/x", ""]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_argv_never_raises(seed, monkeypatch, tmp_path, capsys):
+    monkeypatch.chdir(tmp_path)
+    # What a valid command would do is tested elsewhere; here it must only be reached cleanly.
+    monkeypatch.setattr(run, "train", lambda *args, **kwargs: [])
+    monkeypatch.setattr(run, "resume", lambda *args, **kwargs: [])
+    monkeypatch.setattr(run, "evaluate_run", lambda *args, **kwargs: {})
+    monkeypatch.setattr(media, "render_policy", lambda *args, **kwargs: [])
+    rng = np.random.default_rng(seed)
+    for _ in range(60):
+        argv = list(rng.choice(TOKENS, size=rng.integers(0, 7)))
+        try:
+            code = cli.main(argv)
+        except SystemExit as exit_:  # argparse: --help (0) or a usage error (2)
+            code = exit_.code
+        assert code in (0, 1, 2), argv
+        assert "Traceback" not in capsys.readouterr().err, argv
