@@ -1,0 +1,42 @@
+"""Long-run soak: many episodes of one task, checking finiteness, unit counts and memory.
+
+    python benchmarks/soak.py DOMAIN TASK [--episodes 300] [--seed 0]
+
+Training stops with emrl.run.NumericalError if any network state turns non-finite; every 25
+episodes this prints the unit counts, the success fraction and the process's resident memory.
+"""
+
+import argparse
+import resource
+
+from emrl import config, run
+
+
+def resident_mib() -> float:
+    """Current resident set size of this process, MiB (from /proc)."""
+    with open("/proc/self/statm") as file:
+        pages = int(file.read().split()[1])
+    return pages * resource.getpagesize() / 2**20
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("domain")
+    parser.add_argument("task")
+    parser.add_argument("--episodes", type=int, default=300)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+
+    def progress(row):
+        if row["episode"] % 25 == 0 or row["episode"] == 1:
+            print(f"episode {row['episode']:>4}: critic units {row['critic_units']:>4}, actor "
+                  f"units {row['actor_units']:>4}, success {row['success_fraction']:.2f}, "
+                  f"RSS {resident_mib():.0f} MiB, {row['wall_time']:.0f} s", flush=True)
+
+    cfg = config.default_config(args.domain, args.task)
+    run.train(cfg, args.seed, args.episodes, progress=progress)
+    print(f"{args.episodes} episodes, no non-finite value")
+
+
+if __name__ == "__main__":
+    main()
