@@ -77,7 +77,8 @@ class SoftmaxActor(_NGnetActor):
         effective = weights.sum() ** 2 / (weights**2).sum() / weights.size
         for _ in range(cfg.actor_sweeps):
             order = rng.permutation(weights.size)
-            self.net.partial_fit(xs[order], us[order], weight=weights[order])  # (22)
+            self.net.partial_fit(xs[order], us[order], weight=weights[order],  # (22)
+                                 batch_size=cfg.replay_batch)
         return {"actor_weight_ess": float(effective)}
 
 
@@ -99,7 +100,8 @@ class GradientActor(_NGnetActor):
         targets = current + self.config.gradient_step * critic.action_gradient(states, current)
         targets = np.clip(targets, -self.torque_limit, self.torque_limit)
         order = rng.permutation(targets.size)
-        self.net.partial_fit(self._inputs(states)[order], targets[order, None])
+        self.net.partial_fit(self._inputs(states)[order], targets[order, None],
+                             batch_size=self.config.replay_batch)
         return {"actor_weight_ess": 1.0}
 
 

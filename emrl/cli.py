@@ -1,6 +1,7 @@
 """The `emrl` command: parses, validates and prints; the work is done elsewhere."""
 
 import argparse
+import os
 import pathlib
 import sys
 
@@ -47,6 +48,30 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", action="store_true",
                        help="continue the run in --out (its own config and seed) to --episodes")
     train.add_argument("--no-media", action="store_true", help="skip the video and pictures")
+
+    reproduce = commands.add_parser(
+        "reproduce", help="many seeds x tasks x actors (x a config grid), then a report")
+    reproduce.add_argument("--seeds", type=_positive_int, default=10)
+    reproduce.add_argument("--first-seed", type=_non_negative_int, default=0)
+    reproduce.add_argument("--episodes", type=_positive_int, default=40,
+                           help="the budget of each run")
+    reproduce.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
+                           help="comma-separated DOMAIN/TASK")
+    reproduce.add_argument("--actors", default="softmax,gradient")
+    reproduce.add_argument("--critics", default="best")
+    reproduce.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                           help="override a config value in every run (repeatable)")
+    reproduce.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2",
+                           help="sweep: one group of runs per value (repeatable: all "
+                                "combinations)")
+    reproduce.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1)
+    reproduce.add_argument("--backend", choices=("local", "ray"), default="local")
+    reproduce.add_argument("--address", help="Ray cluster to join (default: start a local Ray)")
+    reproduce.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/reproduce"))
+    reproduce.add_argument("--videos", type=pathlib.Path, default=pathlib.Path("videos"),
+                           help="folder for the paper's figures and the MP4s")
+    reproduce.add_argument("--no-figures", action="store_true",
+                           help="skip the figures and videos (tables and curves only)")
 
     evaluate = commands.add_parser("evaluate", help="evaluate a run folder's deterministic actor")
     evaluate.add_argument("run", type=pathlib.Path, help="run folder (or its agent.npz)")
@@ -125,6 +150,57 @@ def _train(args) -> None:
         print(path)
 
 
+def _task_list(text: str) -> list[tuple[str, str]]:
+    import suite
+
+    tasks = []
+    for item in text.split(","):
+        domain, _, task = item.partition("/")
+        if (domain, task) not in suite.ALL_TASKS:
+            valid = ", ".join(f"{d}/{t}" for d, t in suite.ALL_TASKS)
+            raise ValueError(f"unknown task {item!r}; valid: {valid}")
+        tasks.append((domain, task))
+    return tasks
+
+
+def _choices(text: str, allowed: tuple[str, ...], what: str) -> list[str]:
+    items = text.split(",")
+    for item in items:
+        if item not in allowed:
+            raise ValueError(f"unknown {what} {item!r}; valid: {', '.join(allowed)}")
+    return items
+
+
+def _grid(items: list[str]) -> dict[str, list[str]]:
+    grid = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        if not sep or not key or not values:
+            raise ValueError(f"--grid takes KEY=V1,V2,..., got {item!r}")
+        grid[key] = values.split(",")
+    return grid
+
+
+def _reproduce(args) -> None:
+    from emrl import config, reproduce
+
+    jobs = reproduce.make_jobs(
+        _task_list(args.tasks), _choices(args.actors, config.ACTORS, "actor"),
+        _choices(args.critics, config.CRITICS, "critic"),
+        range(args.first_seed, args.first_seed + args.seeds), args.episodes,
+        fixed=_overrides(args.set), grid=_grid(args.grid))
+    from tqdm import tqdm
+
+    command = "emrl " + " ".join(sys.argv[1:] if args.argv is None else args.argv)
+    with tqdm(total=len(jobs), unit="run", desc="reproduce") as bar:
+        summary = reproduce.reproduce(
+            jobs, args.out, args.videos, backend=args.backend, workers=args.workers,
+            address=args.address, command=command.strip(),
+            progress=lambda job: bar.update(1), figures=not args.no_figures)
+    print(reproduce.results_table(summary["groups"]))
+    print(args.out / "report.md")
+
+
 def _evaluate(args) -> None:
     from emrl import run
 
@@ -133,12 +209,14 @@ def _evaluate(args) -> None:
         print(f"{key}: {value}")
 
 
-_COMMANDS = {"tasks": _tasks, "render": _render, "train": _train, "evaluate": _evaluate}
+_COMMANDS = {"tasks": _tasks, "render": _render, "train": _train, "reproduce": _reproduce,
+             "evaluate": _evaluate}
 
 
 def main(argv: list[str] | None = None) -> int:
     """Runs the `emrl` command line; returns the exit code."""
     args = _parser().parse_args(argv)
+    args.argv = argv
     try:
         _COMMANDS[args.command](args)
     except (ValueError, OSError) as error:

@@ -38,6 +38,8 @@ class AgentConfig:
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
     actor_sweeps: int = 1  # passes of the modified on-line EM over the episode [here]
+    replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
+    # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
     initial_exploration: float = 2.5  # std of the first actor's u, torque units [here]
     actor_grid: int = 0  # > 0: the actor starts as this many units per state dimension [here]
     gradient_step: float = 2.0  # previous method: u target = u + step dQ/du [here]
@@ -59,9 +61,9 @@ class AgentConfig:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}; "
                                  f"got {getattr(self, name)!r}")
         if self.train_init != "default" and (self.domain != "pendulum" or self.train_init not in
-                                             ("upright", "bottom", "uniform")):
+                                             ("upright", "bottom", "uniform", "mixed")):
             raise ValueError(f"train_init must be default (or, for the pendulum, upright, "
-                             f"bottom or uniform); got {self.train_init!r}")
+                             f"bottom, uniform or mixed); got {self.train_init!r}")
         checks = {
             "gamma": 0 < self.gamma < 1,
             "temperature": self.temperature > 0,
@@ -74,6 +76,7 @@ class AgentConfig:
             and self.quadrature_points >= 2,
             "max_log_weight": self.max_log_weight > 0,
             "actor_sweeps": isinstance(self.actor_sweeps, int) and self.actor_sweeps >= 1,
+            "replay_batch": isinstance(self.replay_batch, int) and self.replay_batch >= 1,
             "initial_exploration": self.initial_exploration > 0,
             "actor_grid": isinstance(self.actor_grid, int) and self.actor_grid >= 0,
             "gradient_step": self.gradient_step > 0,
@@ -115,7 +118,7 @@ def _faithful(config: AgentConfig) -> AgentConfig:
     """The paper's critic as written: one-step target (13), on-line only, no hold."""
     return dataclasses.replace(config, critic="faithful", hold=1, trace_lambda=0.0,
                                replay_sweeps=0, online_critic=True, advantage_critic=False,
-                               actor_fit="importance")
+                               actor_fit="importance", replay_batch=1)
 
 
 _TASK_DEFAULTS = {

@@ -91,7 +91,8 @@ class Critic:
         """On-line EM steps, in order: Q toward `targets`; or V toward them, A to the advantage."""
         inputs = self._inputs(states, actions)
         if self.v_net is None:
-            self.q_net.partial_fit(inputs, np.reshape(targets, (-1, 1)))
+            self.q_net.partial_fit(inputs, np.reshape(targets, (-1, 1)),
+                                   batch_size=self.config.replay_batch)
             return
         scaled = np.atleast_2d(states) / self.state_scale
         for row in range(inputs.shape[0]):
@@ -143,10 +144,12 @@ class Critic:
             targets = lambda_returns(data["step_rewards"], self.value(fine[1:]), step_discount,
                                      step_lambda)
             order = rng.permutation(targets.size)
-            self.v_net.partial_fit(fine_scaled[order], targets[order, None])
+            self.v_net.partial_fit(fine_scaled[order], targets[order, None],
+                                   batch_size=cfg.replay_batch)
             advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
             order = rng.permutation(advantage.size)
-            self.q_net.partial_fit(inputs[order], advantage[order, None])
+            self.q_net.partial_fit(inputs[order], advantage[order, None],
+                                   batch_size=cfg.replay_batch)
 
     # ----------------------------------------------------------------- files
     def nets(self) -> dict[str, NGnet]:

@@ -379,13 +379,21 @@ class NGnet:
         outer = (np.concatenate((xt, y), axis=1)[:, :, None] * xt[:, None, :]).reshape(rows, -1)
         return np.concatenate((outer, (y * y).sum(axis=1, keepdims=True)), axis=1)
 
-    def partial_fit(self, x, y, weight=1.0, manage_units: bool = True) -> NGnet:
+    def partial_fit(self, x, y, weight=1.0, manage_units: bool = True,
+                    batch_size: int = 1) -> NGnet:
         """On-line EM, one step (6)-(9) per sample of `x` (N,) or (T, N), in order.
 
         `weight` (scalar or (T,), >= 0) multiplies each sample's posterior P_i(t): the actor's
         modified E-step (20b), (22). A zero weight leaves the network unchanged. With
         `manage_units`, units are produced and deleted by the criteria of NGnetConfig.
+
+        `batch_size` > 1 is the mini-batch form: the E-step (3) of `batch_size` consecutive
+        samples uses the parameters from before them, and one M-step follows; the discounted
+        sums (7a), including each unit's own-time forgetting, are exactly those of the
+        sequential steps with those posteriors. 1 is the paper's step-wise algorithm.
         """
+        if not (isinstance(batch_size, int) and batch_size >= 1):
+            raise ValueError(f"batch_size must be an integer >= 1; got {batch_size!r}")
         x = self._check_x(x)
         y = self._check_y(y, x.shape[0])
         weights = np.asarray(weight, dtype=float)
@@ -401,9 +409,15 @@ class NGnet:
         features = self._features(xts, y)
         if not np.isfinite(features).all():
             raise ValueError("inputs and outputs must be finite (and their squares too)")
-        for row in range(x.shape[0]):
-            if weights[row] != 0.0:
-                self._step(xts[row], y[row], features[row], weights[row], manage_units)
+        if batch_size == 1:
+            for row in range(x.shape[0]):
+                if weights[row] != 0.0:
+                    self._step(xts[row], y[row], features[row], weights[row], manage_units)
+            return self
+        used = np.nonzero(weights)[0]
+        for start in range(0, used.size, batch_size):
+            rows = used[start:start + batch_size]
+            self._batch_step(xts[rows], y[rows], features[rows], weights[rows], manage_units)
         return self
 
     def _step(self, xt: np.ndarray, y: np.ndarray, feature: np.ndarray, weight: float,
@@ -438,6 +452,59 @@ class NGnet:
         self._m_step(units)  # (8), (9)
         if manage_units and cfg.delete_count > 0 and self.n_units > 1:  # deletion
             keep = self._usage >= cfg.delete_count * eta
+            if not keep.all():
+                self.remove_units(keep)
+
+    def _produce_for(self, xts: np.ndarray, ys: np.ndarray) -> None:
+        """Production for a mini-batch, in order: a unit for each sample still far from all."""
+        cfg = self.config
+        if self.n_units == 0:
+            self.add_unit(xts[0, :-1], ys[0])
+        z = xts @ self._prec_chol.transpose(0, 2, 1)  # (M, B, K)
+        far = np.nonzero(((z * z).sum(axis=2) - 1.0).min(axis=0) > cfg.produce_distance**2)[0]
+        for row in far:
+            if self.n_units >= cfg.max_units:
+                break
+            z = self._prec_chol @ xts[row]
+            if ((z * z).sum(axis=1) - 1.0).min() > cfg.produce_distance**2:
+                self.add_unit(xts[row, :-1], ys[row])
+
+    def _batch_step(self, xts: np.ndarray, ys: np.ndarray, features: np.ndarray,
+                    weights: np.ndarray, manage_units: bool) -> None:
+        """B on-line EM steps with one E-step at theta(t-1) and one M-step; see partial_fit."""
+        cfg = self.config
+        if manage_units:
+            self._produce_for(xts, ys)
+        elif self.n_units == 0:
+            self.add_unit(xts[0, :-1], ys[0])
+        # E-step (3) for the whole batch, in the log domain: (B, M).
+        log_joint = self._log_norm - 0.5 * self._mahalanobis(xts) + self._log_output_residual(
+            ys, self._unit_outputs(xts))
+        posterior = np.exp(log_joint - log_joint.max(axis=1, keepdims=True))
+        responsibility = (weights / posterior.sum(axis=1))[:, None] * posterior
+        responsibility[responsibility <= _NEGLIGIBLE] = 0.0
+        # lambda(t) and eta(t) (7b) of the B steps: 1/eta_j = 1 + lambda_j / eta_{j-1}.
+        steps = self.t + 1 + np.arange(xts.shape[0])
+        discount = np.minimum(cfg.max_discount, 1.0 - (1.0 - cfg.discount_a) / (
+            cfg.discount_a * steps + cfg.discount_b))
+        product = np.cumprod(discount)
+        eta = 1.0 / (product * (1.0 / self.eta + np.cumsum(1.0 / product)))
+        # (7a) in each unit's own time: sample j is forgotten by lambda_k^P_ik for k > j.
+        log_forget = responsibility * np.log(discount)[:, None]  # (B, M)
+        later = np.cumsum(log_forget[::-1], axis=0)[::-1] - log_forget  # sum over k > j
+        units = np.nonzero(responsibility.any(axis=0))[0]
+        gain = (np.exp(later[:, units]) * responsibility[:, units]).T  # (U, B)
+        self._stats[units] = (self._stats[units] * np.exp(later[0, units]
+                                                           + log_forget[0, units])[:, None]
+                              + gain @ features)
+        log_keep = np.log1p(-eta)  # usage (7a) with f = 1 decays by (1 - eta_k)
+        later_keep = np.cumsum(log_keep[::-1])[::-1] - log_keep
+        self._usage = (self._usage * math.exp(log_keep.sum())
+                       + (eta * np.exp(later_keep)) @ responsibility)
+        self.eta, self.t = float(eta[-1]), int(steps[-1])
+        self._m_step(units)  # (8), (9)
+        if manage_units and cfg.delete_count > 0 and self.n_units > 1:  # deletion
+            keep = self._usage >= cfg.delete_count * self.eta
             if not keep.all():
                 self.remove_units(keep)
 

@@ -35,3 +35,24 @@ def learning_curve(rows: list[dict], path, title: str = "") -> pathlib.Path:
     if title:
         ax_return.set_title(title)
     return save_figure(figure, path)
+
+
+def seed_curves(curves: dict[str, list[list[dict]]], path, title: str = "") -> pathlib.Path:
+    """Median and interquartile band over seeds of evaluation return and success, per label."""
+    figure, (ax_return, ax_success) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    for index, (label, runs) in enumerate(curves.items()):
+        length = min(len(rows) for rows in runs)
+        episodes = np.arange(1, length + 1)
+        for axis, key in ((ax_return, "eval_mean_return"), (ax_success, "success_fraction")):
+            values = np.array([[row[key] for row in rows[:length]] for rows in runs])
+            low, median, high = np.percentile(values, [25, 50, 75], axis=0)
+            axis.fill_between(episodes, low, high, color=f"C{index}", alpha=0.25, lw=0)
+            axis.plot(episodes, median, color=f"C{index}", label=f"{label} ({len(runs)} seeds)")
+    ax_return.set_ylabel("evaluation return\n(mean over starts)")
+    ax_return.legend(loc="upper left", fontsize=8)
+    ax_success.set_ylabel("success fraction")
+    ax_success.set_ylim(-0.05, 1.05)
+    ax_success.set_xlabel("episode")
+    if title:
+        ax_return.set_title(title)
+    return save_figure(figure, path)

@@ -19,7 +19,9 @@ _DEFAULT_NU2 = 40.0
 _NEAR_UPRIGHT_ANGLE = 0.3
 # init="uniform": q ~ U(-pi, pi), qdot ~ U(-2, 2) rad/s.
 _UNIFORM_VELOCITY = 2.0
-INITS = ("upright", "bottom", "uniform")
+# init="mixed": each episode, with probability 1/2, near the upright as above, else near
+# hanging, q ~ pi + U(-0.3, 0.3), still: both ends of the swing-up, not in the paper.
+INITS = ("upright", "bottom", "uniform", "mixed")
 
 
 def get_model() -> str:
@@ -76,6 +78,10 @@ class SwingUp(base.Task):
         """Sets the initial state from the task's distribution."""
         if self.init == "upright":
             angle = self.random.uniform(-_NEAR_UPRIGHT_ANGLE, _NEAR_UPRIGHT_ANGLE)
+            velocity = 0.0
+        elif self.init == "mixed":
+            angle = self.random.uniform(-_NEAR_UPRIGHT_ANGLE, _NEAR_UPRIGHT_ANGLE)
+            angle += np.pi if self.random.uniform() < 0.5 else 0.0
             velocity = 0.0
         elif self.init == "bottom":
             angle, velocity = -np.pi, 0.0

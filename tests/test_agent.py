@@ -14,10 +14,10 @@ def spy(net, calls):
     """Records every partial_fit call of `net` (inputs, outputs, weight), then runs it."""
     original = net.partial_fit
 
-    def recording(x, y, weight=1.0, manage_units=True):
+    def recording(x, y, weight=1.0, manage_units=True, batch_size=1):
         calls.append((np.array(x, float), np.array(y, float),
                       np.broadcast_to(np.asarray(weight, float), (np.atleast_2d(x).shape[0],))))
-        return original(x, y, weight=weight, manage_units=manage_units)
+        return original(x, y, weight=weight, manage_units=manage_units, batch_size=batch_size)
 
     net.partial_fit = recording
 

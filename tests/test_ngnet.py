@@ -250,3 +250,39 @@ def test_bad_shapes_and_values_raise():
         net.partial_fit([0.0, 0.0], [0.0], weight=-1.0)
     with pytest.raises(ValueError, match="finite"):
         net.partial_fit([np.nan, 0.0], [0.0])
+
+
+def test_mini_batch_of_one_is_the_stepwise_algorithm():
+    rng = np.random.default_rng(3)
+    x, y = sample_true_ngnet(rng, 400)
+    config = NGnetConfig(init_width=0.5, max_discount=0.999, delete_count=0.0)
+    stepwise, batched = NGnet(2, 1, config), NGnet(2, 1, config)
+    stepwise.partial_fit(x, y)
+    xt = batched._augment(x)
+    features = batched._features(xt, y)
+    for row in range(x.shape[0]):  # the mini-batch code path, one sample at a time
+        batched._batch_step(xt[row:row + 1], y[row:row + 1], features[row:row + 1],
+                            np.ones(1), True)
+    np.testing.assert_allclose(batched.statistics()["xx"], stepwise.statistics()["xx"],
+                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(batched.usage, stepwise.usage, rtol=1e-9, atol=1e-15)
+    assert (batched.t, batched.eta) == (stepwise.t, pytest.approx(stepwise.eta))
+
+
+def test_mini_batch_recovers_the_true_ngnet_like_the_stepwise_one():
+    rng = np.random.default_rng(4)
+    x, y = sample_true_ngnet(rng, 6000)
+    config = NGnetConfig(produce_distance=1e9, delete_count=0.0, max_discount=0.999)
+    errors = {}
+    for batch_size in (1, 25):
+        net = started_net(config).partial_fit(x, y, batch_size=batch_size)
+        test_x, test_y = sample_true_ngnet(np.random.default_rng(5), 2000)
+        errors[batch_size] = np.sqrt(np.mean((net.predict(test_x) - test_y) ** 2))
+        assert net.t == 6000
+    assert errors[25] < 1.2 * errors[1] + 0.02
+    zero = started_net(config)
+    before = zero.statistics()["xx"].copy()
+    zero.partial_fit(x[:50], y[:50], weight=np.zeros(50), batch_size=10)
+    np.testing.assert_array_equal(zero.statistics()["xx"], before)
+    with pytest.raises(ValueError, match="batch_size"):
+        zero.partial_fit(x[:5], y[:5], batch_size=0)

@@ -1,0 +1,378 @@
+"""Many runs (tasks x actors x critics x config grid x seeds) on a backend, then aggregation.
+
+Every run is `emrl.run.train` into its own folder `OUT/runs/NAME`, exactly as `emrl train`
+would write it (without media), so a finished run is read back, not redone, and an interrupted
+one is resumed. Everything reported is computed from what the run folders hold:
+`aggregate` -> `summary.json`, `report.md`, learning curves, and the paper's figures from the
+median seed under the videos folder.
+
+Backends: "local", a pool of `workers` processes (spawned, so each sets MUJOCO_GL before it
+imports MuJoCo); "ray", the same function as Ray tasks, on a local Ray started here or on the
+cluster at `address`. A Ray task trains in a temporary folder on its node and returns the run's
+files, which are written here: no shared filesystem is needed, and the results are the same
+as the local backend's for the same seeds.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import datetime
+import itertools
+import json
+import math
+import multiprocessing
+import os
+import pathlib
+import platform
+import tempfile
+import time
+from typing import Callable, Iterable
+
+import numpy as np
+
+from emrl import config as config_lib
+from emrl import run
+
+BACKENDS = ("local", "ray")
+PAPER_EPISODES = {("pendulum", "swingup", "softmax"): 17, ("acrobot", "balance", "softmax"): 18,
+                  ("pendulum", "swingup", "gradient"): 40, ("acrobot", "balance", "gradient"): 37}
+DEFAULT_TASKS = (("pendulum", "swingup"), ("acrobot", "balance"))
+_RUN_FILES = ("config.json", "progress.csv", "agent.npz")
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One training run: a task, an actor and critic variant, config overrides and a seed."""
+
+    domain: str
+    task: str
+    actor: str
+    critic: str
+    seed: int
+    episodes: int
+    overrides: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def group(self) -> tuple:
+        """What the seeds of a group share: everything but the seed."""
+        return (self.domain, self.task, self.actor, self.critic, self.overrides)
+
+    @property
+    def name(self) -> str:
+        """The run folder's name."""
+        settings = "".join(f"-{key}={value}" for key, value in self.overrides)
+        return (f"{self.domain}-{self.task}-{self.actor}-{self.critic}{settings}"
+                f"-seed{self.seed}")
+
+    def config(self) -> config_lib.AgentConfig:
+        """The resolved config of this run."""
+        base = config_lib.default_config(self.domain, self.task, self.actor, self.critic)
+        return config_lib.with_overrides(base, dict(self.overrides))
+
+
+def make_jobs(tasks: Iterable[tuple[str, str]], actors: Iterable[str], critics: Iterable[str],
+              seeds: Iterable[int], episodes: int, fixed: dict[str, str] | None = None,
+              grid: dict[str, list[str]] | None = None) -> list[Job]:
+    """Every combination, each config checked now, so that bad input stops before any run."""
+    fixed, grid = dict(fixed or {}), dict(grid or {})
+    overlap = set(fixed) & set(grid)
+    if overlap:
+        raise ValueError(f"{', '.join(sorted(overlap))} given both in --set and in --grid")
+    points = [tuple(zip(grid, values)) for values in itertools.product(*grid.values())]
+    jobs = [Job(domain, task, actor, critic, seed, episodes,
+                tuple(sorted(fixed.items())) + point)
+            for (domain, task), actor, critic, point, seed in itertools.product(
+                tasks, actors, critics, points, seeds)]
+    if not jobs:
+        raise ValueError("nothing to run: no tasks, actors, critics or seeds")
+    for job in jobs:
+        job.config()  # raises ValueError naming a bad key or value
+    return jobs
+
+
+# --------------------------------------------------------------------- one run
+def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
+    """Makes `folder` hold the finished run of `job`: reads, resumes or trains it."""
+    folder = pathlib.Path(folder)
+    config = job.config()
+    if (folder / "config.json").exists():
+        saved = json.loads((folder / "config.json").read_text())
+        if saved["config"] != config.to_dict() or saved["seed"] != job.seed:
+            raise ValueError(f"{folder} holds a run of another config or seed; remove it or "
+                             f"use another --out")
+        if (folder / "agent.npz").exists():
+            done = len(run.read_progress(folder / "progress.csv"))
+            if done < job.episodes:
+                run.resume(folder, job.episodes, media=False)
+            return folder
+    run.prepare_run_folder(folder, overwrite=True)
+    run.train(config, job.seed, job.episodes, folder, media=False)
+    return folder
+
+
+def _run_job_files(job: Job, files: dict[str, bytes]) -> dict[str, bytes]:
+    """A Ray task: the run in a temporary folder (started from `files`), returned as files."""
+    with tempfile.TemporaryDirectory(prefix="emrl-") as temporary:
+        folder = pathlib.Path(temporary) / job.name
+        folder.mkdir()
+        for name, content in files.items():
+            (folder / name).write_bytes(content)
+        run_job(job, folder)
+        return {name: (folder / name).read_bytes() for name in _RUN_FILES}
+
+
+def _is_finished(job: Job, folder: pathlib.Path) -> bool:
+    progress = folder / "progress.csv"
+    return ((folder / "agent.npz").exists() and progress.exists()
+            and len(run.read_progress(progress)) >= job.episodes)
+
+
+def _write_files(folder: pathlib.Path, files: dict[str, bytes]) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in ("config.json", "progress.csv", "agent.npz"):  # agent last: marks it done
+        temporary = folder / f".{name}.tmp"
+        temporary.write_bytes(files[name])
+        os.replace(temporary, folder / name)
+
+
+def _local(jobs: list[Job], root: pathlib.Path, workers: int, done: Callable) -> None:
+    context = multiprocessing.get_context("spawn")  # a fresh import: MUJOCO_GL set first
+    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+        futures = {pool.submit(run_job, job, root / job.name): job for job in jobs}
+        for future in concurrent.futures.as_completed(futures):
+            future.result()
+            done(futures[future])
+
+
+def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
+         done: Callable) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("the ray backend needs the ray extra: pip install -e \".[ray]\"") \
+            from None
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:  # a local Ray of `workers` CPUs; its object store kept small
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                     object_store_memory=100 * 1024**2)
+    try:
+        task = ray.remote(num_cpus=1, max_retries=0)(_run_job_files)
+        pending = {}
+        for job in jobs:
+            folder = root / job.name
+            files = {p.name: p.read_bytes() for p in folder.glob("*")
+                     if p.name in _RUN_FILES} if folder.is_dir() else {}
+            pending[task.remote(job, files)] = job
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            job = pending.pop(ready[0])
+            _write_files(root / job.name, ray.get(ready[0]))
+            done(job)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers: int = 1,
+            address: str | None = None, progress: Callable | None = None) -> None:
+    """Runs every unfinished job into `root/NAME`; `progress(job)` after each one finishes."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1; got {workers}")
+    root.mkdir(parents=True, exist_ok=True)
+    probe = root / ".write-test"
+    probe.write_text("")  # an unwritable folder fails here, before any run
+    probe.unlink()
+    done = progress or (lambda job: None)
+    todo = []
+    for job in jobs:
+        if _is_finished(job, root / job.name):
+            done(job)
+        else:
+            todo.append(job)
+    if not todo:
+        return
+    if backend == "ray":
+        _ray(todo, root, workers, address, done)
+    else:
+        _local(todo, root, workers, done)
+
+
+# --------------------------------------------------------------------- aggregation
+def order_statistic(values: Iterable[float], quantile: float) -> float:
+    """Linear-interpolated quantile where values may be inf (a run never solved)."""
+    ordered = np.sort(np.asarray(list(values), dtype=float))
+    position = quantile * (ordered.size - 1)
+    low, high = math.floor(position), math.ceil(position)
+    if low == high or ordered[high] == ordered[low]:
+        return float(ordered[low])
+    return float(ordered[low] + (position - low) * (ordered[high] - ordered[low]))
+
+
+def _episodes(value: float) -> float | None:
+    return None if math.isinf(value) else value
+
+
+def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
+    """Episodes-to-success statistics of one group's seeds (unsolved counts as never)."""
+    first = jobs[0]
+    solved = [run.episodes_to_success(runs[job.name]) for job in jobs]
+    filled = [math.inf if e is None else e for e in solved]
+    finals = [runs[job.name][-1] for job in jobs]
+    return {
+        "domain": first.domain, "task": first.task, "actor": first.actor,
+        "critic": first.critic, "overrides": dict(first.overrides),
+        "seeds": [job.seed for job in jobs], "episodes": first.episodes,
+        "episodes_to_success": solved,
+        "median": _episodes(order_statistic(filled, 0.5)),
+        "q1": _episodes(order_statistic(filled, 0.25)),
+        "q3": _episodes(order_statistic(filled, 0.75)),
+        "solved": sum(e is not None for e in solved),
+        "median_final_success": float(np.median([r["success_fraction"] for r in finals])),
+        "median_final_return": float(np.median([r["eval_mean_return"] for r in finals])),
+        "mean_wall_time": float(np.mean([r["wall_time"] for r in finals])),
+        "paper": PAPER_EPISODES.get((first.domain, first.task, first.actor)),
+    }
+
+
+def representative(jobs: list[Job], runs: dict[str, list[dict]]) -> Job:
+    """The median seed: ranked by episodes-to-success, then final success fraction."""
+    def rank(job):
+        solved = run.episodes_to_success(runs[job.name])
+        return (math.inf if solved is None else solved,
+                -runs[job.name][-1]["success_fraction"], job.seed)
+    return sorted(jobs, key=rank)[(len(jobs) - 1) // 2]
+
+
+def groups_of(jobs: list[Job]) -> list[list[Job]]:
+    """Jobs grouped by everything but the seed, in the order first seen."""
+    grouped: dict[tuple, list[Job]] = {}
+    for job in jobs:
+        grouped.setdefault(job.group, []).append(job)
+    return list(grouped.values())
+
+
+def aggregate(jobs: list[Job], root: pathlib.Path) -> dict:
+    """Per-group statistics and per-run results, from the run folders' progress.csv."""
+    runs = {job.name: run.read_progress(root / job.name / "progress.csv") for job in jobs}
+    groups = [summarize_group(group, runs) for group in groups_of(jobs)]
+    per_run = [{"name": job.name, "seed": job.seed, "group": index,
+                "episodes_to_success": run.episodes_to_success(runs[job.name]),
+                "final_success": runs[job.name][-1]["success_fraction"],
+                "final_return": runs[job.name][-1]["eval_mean_return"]}
+               for index, group in enumerate(groups_of(jobs)) for job in group]
+    return {"groups": groups, "runs": per_run}
+
+
+def _cell(value: float | None) -> str:
+    return "never" if value is None else f"{value:g}"
+
+
+def results_table(groups: list[dict]) -> str:
+    """The Markdown table of episodes-to-success per group, the paper's numbers beside."""
+    lines = ["| task | actor | critic | settings | episodes to success: median (IQR) | "
+             "solved within budget | median final success | paper |",
+             "|---|---|---|---|---|---|---|---|"]
+    for g in groups:
+        settings = ", ".join(f"{k}={v}" for k, v in g["overrides"].items()) or "-"
+        lines.append(
+            f"| {g['domain']} {g['task']} | {g['actor']} | {g['critic']} | {settings} | "
+            f"{_cell(g['median'])} ({_cell(g['q1'])}-{_cell(g['q3'])}) | "
+            f"{g['solved']} / {len(g['seeds'])} (budget {g['episodes']}) | "
+            f"{g['median_final_success']:.2f} | {g['paper'] if g['paper'] else '-'} |")
+    return "\n".join(lines)
+
+
+def write_curves(jobs: list[Job], root: pathlib.Path, out: pathlib.Path) -> list[pathlib.Path]:
+    """Per task: median and IQR band over seeds of return and success, every group on one plot."""
+    from emrl import plots
+
+    written = []
+    for domain, task in dict.fromkeys((job.domain, job.task) for job in jobs):
+        curves = {}
+        for group in groups_of([job for job in jobs if (job.domain, job.task) == (domain, task)]):
+            first = group[0]
+            label = ", ".join([first.actor, first.critic] + [f"{k}={v}"
+                                                             for k, v in first.overrides])
+            curves[label] = [run.read_progress(root / job.name / "progress.csv")
+                             for job in group]
+        written.append(plots.seed_curves(curves, out / f"curves-{domain}-{task}.png",
+                                         title=f"{domain}.{task}: median and IQR over seeds"))
+    return written
+
+
+def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathlib.Path
+                  ) -> dict[str, list[pathlib.Path]]:
+    """The paper's figures and MP4s from the median seed of each task's first group."""
+    from emrl import media
+
+    figures = {}
+    for domain, task in dict.fromkeys((job.domain, job.task) for job in jobs):
+        group = next(g for g in groups_of(jobs) if (g[0].domain, g[0].task) == (domain, task))
+        job = representative(group, runs)
+        loaded = run.load_agent(root / job.name)
+        env, trajectory = run.policy_trajectory(loaded.agent, domain, task)
+        figure = {"pendulum": "fig1", "acrobot": "fig3"}.get(domain, domain)
+        plot = {"pendulum": "timeseries", "acrobot": "fig4"}.get(domain, "timeseries")
+        title = (f"{domain}.{task}, {job.actor} actor, seed {job.seed} (median), after "
+                 f"{len(runs[job.name])} episodes, return {trajectory.episode_return:.1f}")
+        figures[job.name] = media.write_media(
+            env, trajectory, domain, title, video=videos / f"{domain}-{task}.mp4",
+            strobe=videos / f"{figure}-{domain}-strip.png",
+            plot=videos / f"{plot}-{domain}-{task}.png")
+    return figures
+
+
+def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos: pathlib.Path,
+                 command: str, wall_time: float, figures: bool = True) -> dict:
+    """`summary.json`, `report.md`, the learning curves and (with `figures`) the paper's figures."""
+    summary = aggregate(jobs, root)
+    runs = {job.name: run.read_progress(root / job.name / "progress.csv") for job in jobs}
+    curves = write_curves(jobs, root, out)
+    pictures = write_figures(jobs, root, runs, videos) if figures else {}
+    summary.update({
+        "command": command, "date": datetime.date.today().isoformat(),
+        "wall_time": wall_time, "versions": run.package_versions(),
+        "run_time_total": float(sum(rows[-1]["wall_time"] for rows in runs.values())),
+        "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+        "curves": [str(p) for p in curves],
+        "figures": {name: [str(p) for p in paths] for name, paths in pictures.items()},
+    })
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    lines = ["# emrl reproduce report", "", f"Command: `{command}`", "",
+             f"Date {summary['date']}; wall time {wall_time:.0f} s (runs' own time summed: "
+             f"{summary['run_time_total']:.0f} s); machine "
+             f"{summary['machine']['platform']}, {summary['machine']['cpus']} CPUs; versions "
+             + ", ".join(f"{k} {v}" for k, v in summary["versions"].items()) + ".", "",
+             "Episodes to success (first episode after which the deterministic actor is "
+             "solved, as defined in `emrl/evaluation.py`); \"never\" = not within the budget, "
+             "and a median or quartile that falls on an unsolved seed is \"never\" too. "
+             "Paper: Yoshimoto, Ishii & Sato (2000).", "",
+             results_table(summary["groups"]), "", "## Learning curves", ""]
+    lines += [f"![{p.stem}]({os.path.relpath(p, out)})" for p in curves]
+    if pictures:
+        lines += ["", "## The paper's figures, from the median seed", ""]
+        for name, paths in pictures.items():
+            lines.append(f"Run `{name}`:")
+            lines += [f"- [{p.name}]({os.path.relpath(p, out)})" for p in paths]
+    lines += ["", "## Runs", "", "| run | episodes to success | final success | final return |",
+              "|---|---|---|---|"]
+    lines += [f"| {r['name']} | {_cell(r['episodes_to_success'])} | {r['final_success']:.2f} | "
+              f"{r['final_return']:.1f} |" for r in summary["runs"]]
+    (out / "report.md").write_text("\n".join(lines) + "\n")
+    return summary
+
+
+def reproduce(jobs: list[Job], out: pathlib.Path, videos: pathlib.Path, backend: str = "local",
+              workers: int = 1, address: str | None = None, command: str = "",
+              progress: Callable | None = None, figures: bool = True) -> dict:
+    """Runs the jobs under `out/runs`, then writes the report; returns the summary."""
+    start = time.perf_counter()
+    run_all(jobs, out / "runs", backend, workers, address, progress)
+    return write_report(jobs, out / "runs", out, videos, command,
+                        time.perf_counter() - start, figures)

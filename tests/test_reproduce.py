@@ -1,0 +1,153 @@
+"""emrl reproduce: jobs, aggregation over seeds, resuming, backends, the command line."""
+
+import json
+import math
+
+import pytest
+
+from emrl import cli, reproduce, run
+
+
+def _rows(solved_at, episodes=6, final_success=0.5):
+    """Progress rows of a synthetic run solved from episode `solved_at` (None: never)."""
+    rows = []
+    for episode in range(1, episodes + 1):
+        solved = solved_at is not None and episode >= solved_at
+        row = {key: 0.0 for key in run.PROGRESS_FIELDS}
+        row.update(episode=episode, solved=int(solved), wall_time=float(episode),
+                   success_fraction=1.0 if solved else final_success,
+                   eval_mean_return=10.0 * episode)
+        rows.append(row)
+    return rows
+
+
+def _synthetic(tmp_path, solved, actor="softmax"):
+    jobs = []
+    for seed, solved_at in enumerate(solved):
+        job = reproduce.Job("pendulum", "swingup", actor, "best", seed, 6)
+        (tmp_path / job.name).mkdir()
+        run.write_progress(tmp_path / job.name / "progress.csv", _rows(solved_at))
+        jobs.append(job)
+    return jobs
+
+
+def test_order_statistic_interpolates_and_keeps_never():
+    assert reproduce.order_statistic([4, 8, 12], 0.5) == 8
+    assert reproduce.order_statistic([4, 8, 12], 0.25) == 6
+    assert reproduce.order_statistic([5, 10, 20, math.inf], 0.5) == 15
+    assert reproduce.order_statistic([5, 10, 20, math.inf], 0.75) == math.inf
+    assert reproduce.order_statistic([math.inf, math.inf], 0.5) == math.inf
+
+
+def test_aggregate_gives_medians_iqr_and_solved_counts(tmp_path):
+    jobs = (_synthetic(tmp_path, [5, 3, None, 4], actor="softmax")
+            + _synthetic(tmp_path, [2, 6, 4], actor="gradient"))
+    summary = reproduce.aggregate(jobs, tmp_path)
+    softmax, gradient = summary["groups"]
+    assert softmax["episodes_to_success"] == [5, 3, None, 4]
+    assert (softmax["median"], softmax["q1"], softmax["q3"]) == (4.5, 3.75, None)
+    assert softmax["solved"] == 3 and softmax["paper"] == 17
+    assert (gradient["median"], gradient["q1"], gradient["q3"]) == (4, 3, 5)
+    assert gradient["paper"] == 40
+    assert len(summary["runs"]) == 7
+    table = reproduce.results_table(summary["groups"])
+    assert "| pendulum swingup | softmax | best | - | 4.5 (3.75-never) | 3 / 4" in table
+
+
+def test_representative_is_the_median_seed(tmp_path):
+    jobs = _synthetic(tmp_path, [9, 2, None, 5, 3])
+    runs = {job.name: run.read_progress(tmp_path / job.name / "progress.csv") for job in jobs}
+    assert reproduce.representative(jobs, runs).seed == 3  # ranks 2, 3, [5], 9, never
+
+
+def test_make_jobs_grid_and_validation():
+    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], range(2), 3,
+                               fixed={"hold": "5"}, grid={"temperature": ["0.3", "0.6"]})
+    assert len(jobs) == 4 and len({job.group for job in jobs}) == 2
+    assert jobs[0].config().hold == 5 and jobs[0].config().temperature == 0.3
+    assert "temperature=0.6" in jobs[-1].name
+    with pytest.raises(ValueError, match="unknown config key"):
+        reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0], 3,
+                            grid={"no_such_key": ["1"]})
+    with pytest.raises(ValueError, match="out of range"):
+        reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0], 3,
+                            grid={"gamma": ["0.5", "1.5"]})
+
+
+def test_interrupted_reproduce_resumes_without_redoing(tmp_path):
+    root = tmp_path / "runs"
+    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0, 1], 2)
+    finished, interrupted = jobs
+    reproduce.run_job(finished, root / finished.name)
+    first_write = (root / finished.name / "agent.npz").stat().st_mtime_ns
+    run.prepare_run_folder(root / interrupted.name)  # killed after its first episode
+    run.train(interrupted.config(), interrupted.seed, 1, root / interrupted.name, media=False)
+    done = []
+    reproduce.run_all(jobs, root, workers=1, progress=done.append)
+    assert (root / finished.name / "agent.npz").stat().st_mtime_ns == first_write
+    assert sorted(job.seed for job in done) == [0, 1]
+    straight = tmp_path / "straight"
+    run.train(interrupted.config(), interrupted.seed, 2, straight, media=False)
+    assert (_progress_without_time(root, interrupted)
+            == _progress_without_time(None, None, folder=straight))
+
+
+def test_run_job_refuses_a_folder_of_another_config(tmp_path):
+    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1)
+    other = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1, (("hold", "5"),))
+    folder = tmp_path / job.name
+    folder.mkdir()
+    (folder / "config.json").write_text(json.dumps({"config": other.config().to_dict(),
+                                                    "seed": 0}))
+    with pytest.raises(ValueError, match="another config"):
+        reproduce.run_job(job, folder)
+
+
+def _progress_without_time(root, job, folder=None):
+    folder = folder or root / job.name
+    return [{k: v for k, v in row.items() if k != "wall_time"}
+            for row in run.read_progress(folder / "progress.csv")]
+
+
+def test_local_and_ray_backends_give_identical_runs(tmp_path):
+    pytest.importorskip("ray", reason="the ray extra is not installed (pip install -e '.[ray]')")
+    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0, 1], 2)
+    reproduce.run_all(jobs, tmp_path / "local", backend="local", workers=2)
+    reproduce.run_all(jobs, tmp_path / "ray", backend="ray", workers=2)
+    for job in jobs:
+        local = _progress_without_time(tmp_path / "local", job)
+        assert len(local) == 2
+        assert local == _progress_without_time(tmp_path / "ray", job)
+
+
+def test_report_files_from_run_folders(tmp_path):
+    (tmp_path / "runs").mkdir()
+    jobs = _synthetic(tmp_path / "runs", [3, None])
+    summary = reproduce.write_report(jobs, tmp_path / "runs", tmp_path, tmp_path / "videos",
+                                     "emrl reproduce --test", 1.0, figures=False)
+    saved = json.loads((tmp_path / "summary.json").read_text())
+    assert saved["groups"] == summary["groups"] and saved["groups"][0]["solved"] == 1
+    report = (tmp_path / "report.md").read_text()
+    assert "`emrl reproduce --test`" in report and "| pendulum swingup | softmax" in report
+    assert (tmp_path / "curves-pendulum-swingup.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--tasks", "pendulum/balance"], "unknown task 'pendulum/balance'"),
+    (["--actors", "softmax,greedy"], "unknown actor 'greedy'"),
+    (["--grid", "no_such=1,2"], "unknown config key"),
+    (["--grid", "temperature"], "--grid takes KEY=V1,V2"),
+    (["--set", "gamma=2"], "gamma is out of range"),
+    (["--backend", "spark"], "invalid choice"),
+])
+def test_reproduce_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, message):
+    out = tmp_path / "out"
+    try:
+        code = cli.main(["reproduce", "--out", str(out), "--seeds", "1", "--episodes", "1",
+                         *argv])
+    except SystemExit as exit:  # argparse's own errors
+        code = exit.code
+    assert code == 2
+    error = capsys.readouterr().err
+    assert message in error and "Traceback" not in error and len(error.strip().splitlines()) == 1
+    assert not out.exists()
