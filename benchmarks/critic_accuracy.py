@@ -4,7 +4,8 @@
 
 Prints, per variant, after each episode: correlation and RMSE of the critic's Q with
 Monte-Carlo Q at fixed test pairs (x, u), and the fraction of test states where the slope
-Q(x, +umax/2) - Q(x, -umax/2) has the Monte-Carlo sign, with the ratio of mean slope sizes.
+Q(x, +umax/2) - Q(x, -umax/2) has the Monte-Carlo sign (all states, and "resolved": those
+whose Monte-Carlo slope exceeds twice its standard error), with the ratio of mean slope sizes.
 The protocol is in emrl/critic_benchmark.py.
 """
 
@@ -28,7 +29,8 @@ def main() -> None:
     tests_by_hold = {}
     print(f"behaviour: reference controller + N(0, {cb.BEHAVIOUR_NOISE}^2) noise; "
           f"{cb.MC_ROLLOUTS} Monte-Carlo rollouts per value; mean over {args.seeds} seeds")
-    print(f"{'variant':<26} {'ep':>3} {'corr':>6} {'rmse':>6} {'sign':>6} {'|dQ/du| ratio':>13}")
+    print(f"{'variant':<26} {'ep':>3} {'corr':>6} {'rmse':>6} {'sign':>6} {'resolved':>8} "
+          f"{'|dQ/du| ratio':>13}")
     for name in args.variants.split(","):
         extra = dict(item.split("=", 1) for item in args.set)
         config = cb.variant_config({**cb.VARIANTS[name], **extra})
@@ -40,7 +42,8 @@ def main() -> None:
         for episode in show:
             mean = {key: np.mean([run[episode - 1][key] for run in runs]) for key in runs[0][0]}
             print(f"{name:<26} {episode:>3} {mean['correlation']:>6.2f} {mean['rmse']:>6.2f} "
-                  f"{mean['slope_sign']:>6.2f} {mean['slope_ratio']:>13.2f}", flush=True)
+                  f"{mean['slope_sign']:>6.2f} {mean['slope_sign_resolved']:>8.2f} "
+                  f"{mean['slope_ratio']:>13.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -61,8 +61,12 @@ class Agent:
         data = episode.arrays()
         self.critic.replay(data, self.actor.deterministic, rng)
         diagnostics = critic_diagnostics(self.critic, data)
-        diagnostics.update(self.actor.learn(data["states"][:-1], data["actions"],
-                                            data["log_densities"], self.critic, rng))
+        if self.config.actor_every_step:  # quadrature: no actions or densities needed
+            states = data["step_states"][:-1]
+            diagnostics.update(self.actor.learn(states, None, None, self.critic, rng))
+        else:
+            diagnostics.update(self.actor.learn(data["states"][:-1], data["actions"],
+                                                data["log_densities"], self.critic, rng))
         return diagnostics
 
     # ----------------------------------------------------------------- files
@@ -91,7 +95,8 @@ class Agent:
             state = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
             restored = NGnet.from_state_dict(state)
             owner = agent.critic if name.startswith("critic") else agent.actor
-            attribute = {"critic_q": "q_net", "critic_v": "v_net", "actor": "net"}[name]
+            attribute = {"critic_q": "q_net", "critic_v": "v_net", "critic_model": "model_net",
+                         "actor": "net"}[name]
             setattr(owner, attribute, restored)
         agent.critic.buffer = np.array(arrays["critic_buffer"], dtype=float)
         return agent

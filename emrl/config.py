@@ -34,8 +34,11 @@ class AgentConfig:
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
+    advantage_model: bool = False  # V + model form: Q = R^ + gamma^k V(x^'), see critic.py
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
+    actor_every_step: bool = False  # quadrature fit at every 0.01 s state, not only the
+    # decision states (the paper's X holds every control step) [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
     actor_sweeps: int = 1  # passes of the modified on-line EM over the episode [here]
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
@@ -49,6 +52,10 @@ class AgentConfig:
         init_width=0.25, init_variance=1.0, prior_samples=1.0, produce_distance=2.0,
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.99,
         ridge=1e-2, min_variance=1e-4)
+    model_net: NGnetConfig = NGnetConfig(  # (x, u) -> (x' - x, R) of a held action [here]
+        init_width=0.25, init_variance=0.01, prior_samples=1.0, produce_distance=2.0,
+        delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.999,
+        ridge=1e-3, min_variance=1e-6)
     actor_net: NGnetConfig = NGnetConfig(
         init_width=0.08, init_variance=1.0, prior_samples=2.0, produce_distance=2.0,
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.998,
@@ -64,6 +71,10 @@ class AgentConfig:
                                              ("upright", "bottom", "uniform", "mixed")):
             raise ValueError(f"train_init must be default (or, for the pendulum, upright, "
                              f"bottom, uniform or mixed); got {self.train_init!r}")
+        if self.advantage_model and not self.advantage_critic:
+            raise ValueError("advantage_model needs advantage_critic (it replaces the A net)")
+        if self.actor_every_step and self.actor_fit != "quadrature":
+            raise ValueError("actor_every_step needs actor_fit quadrature")
         checks = {
             "gamma": 0 < self.gamma < 1,
             "temperature": self.temperature > 0,
@@ -93,6 +104,7 @@ class AgentConfig:
         values["state_scale"] = list(self.state_scale)
         values["critic_net"] = self.critic_net.to_dict()
         values["actor_net"] = self.actor_net.to_dict()
+        values["model_net"] = self.model_net.to_dict()
         return values
 
     @classmethod
@@ -104,7 +116,7 @@ class AgentConfig:
             raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
         if "state_scale" in values:
             values["state_scale"] = tuple(values["state_scale"])
-        for name in ("critic_net", "actor_net"):
+        for name in ("critic_net", "actor_net", "model_net"):
             if isinstance(values.get(name), dict):
                 values[name] = NGnetConfig.from_dict(values[name])
         return cls(**values)

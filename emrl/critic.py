@@ -1,6 +1,6 @@
 """The critic (Sec. III-B): NGnets approximating Q(x, u), trained on-line and by replay.
 
-Two forms, chosen by `AgentConfig.advantage_critic`:
+Three forms, chosen by `AgentConfig.advantage_critic` and `AgentConfig.advantage_model`:
 - Q form [paper]: one NGnet on (x, u) trained toward (13), r + gamma Q(x', Omega(x')), on-line
   at each decision step, and toward lambda-returns over the saved episode in replay.
 - V + A form [here]: Q(x, u) = V(x) + A(x, u). V, an NGnet on x, learns the behaviour's state
@@ -9,6 +9,12 @@ Two forms, chosen by `AgentConfig.advantage_critic`:
   target has no return noise and its slope in u is V's slope along the dynamics (the advantage
   view of Tallec, Blier & Ollivier 2019, "Making deep Q-learning methods robust to time
   discretization"; Baird 1994).
+- V + model form [here]: the same V, and instead of an A net, an NGnet model of the held
+  action's outcome, (x, u) -> (x' - x, R), learned by on-line EM from the same transitions:
+  Q(x, u) = R^(x, u) + gamma^k V(x^'(x, u)). A smooth, deterministic map is far easier for
+  an NGnet than the advantage, whose slope in u is a small difference of values; the slope of
+  this Q in u is V's gradient along the learned dynamics (Doya 2000, "Reinforcement learning
+  in continuous time and space", whose value-gradient policy uses a learned NGnet model too).
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ import numpy as np
 
 from emrl.config import AgentConfig
 from emrl.ngnet import NGnet
+from suite.common import wrap_angle
 
 Policy = Callable[[np.ndarray], np.ndarray]  # states (T, S) -> actions (T,)
 
@@ -37,7 +44,12 @@ class Critic:
         self.state_scale = np.asarray(config.state_scale, dtype=float)
         self.torque_limit = float(torque_limit)
         state_dim = self.state_scale.size
-        self.q_net = NGnet(state_dim + 1, 1, config.critic_net)  # Q, or A in the V + A form
+        # Q, or A in the V + A form; the model of the V + model form.
+        self.q_net = self.model_net = None
+        if config.advantage_model:
+            self.model_net = NGnet(state_dim + 1, state_dim + 1, config.model_net)
+        else:
+            self.q_net = NGnet(state_dim + 1, 1, config.critic_net)
         self.v_net = None
         if config.advantage_critic:  # V(x) takes the state part of the critic's unit widths
             widths = np.broadcast_to(np.asarray(config.critic_net.init_width, float),
@@ -64,8 +76,30 @@ class Critic:
 
     def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Q(x, u) for a batch of states (T, S) and actions (T,) or (T, 1) -> (T,)."""
+        if self.model_net is not None:
+            reward, next_states = self.predict_outcome(states, actions)
+            return reward + self.config.gamma ** self.config.hold * self.value(next_states)
         q = self._predict(self.q_net, self._inputs(states, actions))
         return q if self.v_net is None else q + self.value(states)
+
+    def predict_outcome(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The model's discounted reward R (T,) and next state x' (T, S) of holding u from x."""
+        states = np.atleast_2d(states)
+        if not self.model_net.n_units:
+            return np.zeros(states.shape[0]), states
+        outputs = self.model_net.predict(self._inputs(states, actions))
+        next_states = states + outputs[:, :-1] * self.state_scale
+        angles = self.state_scale.size // 2  # observations: angles, then velocities
+        next_states[:, :angles] = wrap_angle(next_states[:, :angles])
+        return outputs[:, -1] * self.config.hold, next_states
+
+    def _outcome_targets(self, states, next_states, rewards) -> np.ndarray:
+        """Model targets ((x' - x) / scale, angles wrapped, and R / hold), (T, S + 1)."""
+        change = np.atleast_2d(next_states) - np.atleast_2d(states)
+        angles = self.state_scale.size // 2
+        change[:, :angles] = wrap_angle(change[:, :angles])
+        return np.concatenate([change / self.state_scale,
+                               np.reshape(rewards, (-1, 1)) / self.config.hold], axis=1)
 
     def q_grid(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Q at every pair of states (T, S) and action values (J,) -> (T, J)."""
@@ -95,6 +129,11 @@ class Critic:
                                    batch_size=self.config.replay_batch)
             return
         scaled = np.atleast_2d(states) / self.state_scale
+        if self.model_net is not None:
+            self.v_net.partial_fit(scaled, np.reshape(targets, (-1, 1)))
+            self.model_net.partial_fit(inputs, self._outcome_targets(states, next_states,
+                                                                     rewards))
+            return
         for row in range(inputs.shape[0]):
             self.v_net.partial_fit(scaled[row], [targets[row]])
             advantage = (rewards[row] + discounts[row] * self.value(next_states[row])[0]
@@ -140,24 +179,28 @@ class Critic:
         b_rewards, b_discounts, b_next = self.buffer[:, s + 1], self.buffer[:, s + 2], \
             self.buffer[:, s + 3:]
         inputs = self._inputs(b_states, b_actions)
+        outcomes = (self._outcome_targets(b_states, b_next, b_rewards)
+                    if self.model_net is not None else None)
         for _ in range(cfg.replay_sweeps):
             targets = lambda_returns(data["step_rewards"], self.value(fine[1:]), step_discount,
                                      step_lambda)
             order = rng.permutation(targets.size)
             self.v_net.partial_fit(fine_scaled[order], targets[order, None],
                                    batch_size=cfg.replay_batch)
+            order = rng.permutation(b_rewards.size)
+            if self.model_net is not None:  # the model: a fixed map, its targets fixed too
+                self.model_net.partial_fit(inputs[order], outcomes[order],
+                                           batch_size=cfg.replay_batch)
+                continue
             advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
-            order = rng.permutation(advantage.size)
             self.q_net.partial_fit(inputs[order], advantage[order, None],
                                    batch_size=cfg.replay_batch)
 
     # ----------------------------------------------------------------- files
     def nets(self) -> dict[str, NGnet]:
         """The critic's networks by name, for saving."""
-        nets = {"critic_q": self.q_net}
-        if self.v_net is not None:
-            nets["critic_v"] = self.v_net
-        return nets
+        nets = {"critic_q": self.q_net, "critic_v": self.v_net, "critic_model": self.model_net}
+        return {name: net for name, net in nets.items() if net is not None}
 
     @property
     def n_units(self) -> int:

@@ -8,8 +8,9 @@ replay). After each episode it is compared with Monte-Carlo Q of the same policy
   - at test pairs (x, u): x from visited states, u ~ U(-umax, umax); Q_MC(x, u) = the mean
     discounted return of `MC_ROLLOUTS` rollouts that hold u, then follow the policy;
   - at test states, the slope in u: Q(x, +umax/2) - Q(x, -umax/2), against the Monte-Carlo
-    difference (common random numbers): the fraction of states with the right sign, and the
-    ratio of mean sizes.
+    difference (common random numbers): the fraction of states with the right sign, the same
+    over the states whose Monte-Carlo difference is resolved (larger than twice its standard
+    error; at the others the sign is the Monte-Carlo noise's), and the ratio of mean sizes.
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ VARIANTS = {  # config overrides on the pendulum's defaults, as `emrl train --se
     "hold 10": dict(hold="10", trace_lambda="0", replay_sweeps="0", advantage_critic="false"),
     "hold+traces+replay": dict(hold="10", trace_lambda="0.95", replay_sweeps="3",
                                advantage_critic="false"),
-    "V+A (default)": dict(),
+    "V+A": dict(advantage_model="false"),
+    "V+model": dict(advantage_model="true"),
 }
 
 
@@ -68,11 +70,10 @@ class BehaviourLearner:
         self.critic.step(state, action, reward, discount, next_state, self.omega)
 
 
-def monte_carlo_q(env, reference, states: np.ndarray, actions: np.ndarray, hold: int,
-                  gamma: float, seed: int) -> np.ndarray:
-    """Mean discounted return of rollouts holding `actions` for `hold` steps, then the policy.
-
-    Rollout r of every pair uses the same noise sequence (common random numbers).
+def monte_carlo_returns(env, reference, states: np.ndarray, actions: np.ndarray, hold: int,
+                        gamma: float, seed: int) -> np.ndarray:
+    """Discounted returns (n, MC_ROLLOUTS) of rollouts holding `actions` for `hold` steps,
+    then the policy. Rollout r of every pair uses the same noise (common random numbers).
     """
     umax = env.physics.torque_limit()
     steps = int(round(HORIZON_SECONDS / env.control_timestep()))
@@ -94,8 +95,13 @@ def monte_carlo_q(env, reference, states: np.ndarray, actions: np.ndarray, hold:
 
     out = rollout.batch_rollout(env, policy, qpos0, qvel0, steps)
     discounts = gamma ** np.arange(steps)
-    returns = out["rewards"] @ discounts
-    return returns.reshape(n, MC_ROLLOUTS).mean(axis=1)
+    return (out["rewards"] @ discounts).reshape(n, MC_ROLLOUTS)
+
+
+def monte_carlo_q(env, reference, states: np.ndarray, actions: np.ndarray, hold: int,
+                  gamma: float, seed: int) -> np.ndarray:
+    """Mean discounted return of `monte_carlo_returns`, (n,)."""
+    return monte_carlo_returns(env, reference, states, actions, hold, gamma, seed).mean(axis=1)
 
 
 @dataclasses.dataclass
@@ -107,6 +113,7 @@ class TestSet:
     pair_q: np.ndarray
     slope_states: np.ndarray
     slope_difference: np.ndarray  # Q_MC(x, +a) - Q_MC(x, -a)
+    slope_stderr: np.ndarray  # its standard error over the paired rollouts
 
 
 def make_test_set(config: AgentConfig, n_pairs: int, n_states: int, seed: int) -> TestSet:
@@ -125,9 +132,10 @@ def make_test_set(config: AgentConfig, n_pairs: int, n_states: int, seed: int) -
     pair_q = monte_carlo_q(env, reference, pair_states, pair_actions, hold, gamma, seed + 1)
     both = np.concatenate([slope_states, slope_states])
     actions = np.concatenate([np.full(n_states, umax / 2), np.full(n_states, -umax / 2)])
-    q = monte_carlo_q(env, reference, both, actions, hold, gamma, seed + 2)
-    return TestSet(pair_states, pair_actions, pair_q, slope_states,
-                   q[:n_states] - q[n_states:])
+    returns = monte_carlo_returns(env, reference, both, actions, hold, gamma, seed + 2)
+    paired = returns[:n_states] - returns[n_states:]
+    return TestSet(pair_states, pair_actions, pair_q, slope_states, paired.mean(axis=1),
+                   paired.std(axis=1, ddof=1) / np.sqrt(MC_ROLLOUTS))
 
 
 def score(critic: Critic, tests: TestSet, umax: float) -> dict[str, float]:
@@ -139,9 +147,13 @@ def score(critic: Critic, tests: TestSet, umax: float) -> dict[str, float]:
     actions = np.concatenate([np.full(n, umax / 2), np.full(n, -umax / 2)])
     predicted = critic.q(both, actions)
     difference = predicted[:n] - predicted[n:]
+    right = np.sign(difference) == np.sign(tests.slope_difference)
+    resolved = np.abs(tests.slope_difference) > 2 * tests.slope_stderr
     return {"correlation": correlation,
             "rmse": float(np.sqrt(np.mean((q - tests.pair_q) ** 2))),
-            "slope_sign": float(np.mean(np.sign(difference) == np.sign(tests.slope_difference))),
+            "slope_sign": float(np.mean(right)),
+            "slope_sign_resolved": float(np.mean(right[resolved])) if resolved.any() else 0.0,
+            "resolved_fraction": float(np.mean(resolved)),
             "slope_ratio": float(np.mean(np.abs(difference))
                                  / np.mean(np.abs(tests.slope_difference)))}
 

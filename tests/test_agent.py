@@ -5,9 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
+import suite
+from emrl import run
 from emrl.actor import GradientActor, SoftmaxActor
 from emrl.config import default_config, with_overrides
 from emrl.critic import Critic, lambda_returns
+from suite import rollout
+from suite.common import wrap_angle
 
 
 def spy(net, calls):
@@ -188,3 +192,42 @@ def test_config_overrides_and_validation():
         with_overrides(config, {"critic_net.ridge": "-1"})
     with pytest.raises(ValueError, match="no learner config"):
         default_config("cartpole", "swingup")
+
+
+def test_model_critic_learns_the_held_action_outcome_and_q_is_r_plus_v():
+    config = dataclasses.replace(default_config("pendulum", "swingup"), advantage_model=True,
+                                 replay_sweeps=3)
+    critic = Critic(config, 5.0)
+    assert critic.q_net is None and set(critic.nets()) == {"critic_v", "critic_model"}
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
+    rng = np.random.default_rng(0)
+    for _ in range(4):  # random held torques from the task's starts
+        episode = run.run_episode(env, _RandomActor(config, rng), rng)
+        critic.replay(episode.arrays(), lambda s: np.zeros(len(s)), rng)
+    states = critic.buffer[:200, :2]
+    actions = rng.uniform(-5, 5, 200)
+    truth = rollout.batch_rollout(env, lambda obs: np.full((200, 1), 0.0) + actions[:, None],
+                                  states[:, :1], states[:, 1:], config.hold)
+    reward, predicted = critic.predict_outcome(states, actions)
+    true_next = np.stack([wrap_angle(truth["qpos"][:, -1, 0]), truth["qvel"][:, -1, 0]], 1)
+    velocity_change = np.abs(true_next[:, 1] - states[:, 1])
+    error = np.abs(wrap_angle(predicted[:, 0] - true_next[:, 0]))
+    assert np.median(error) < 0.02 and np.median(np.abs(predicted[:, 1] - true_next[:, 1])) < \
+        0.2 * np.median(velocity_change)
+    true_reward = truth["rewards"] @ config.gamma ** np.arange(config.hold)
+    assert np.median(np.abs(reward - true_reward)) < 0.1 * np.std(true_reward)
+    q = critic.q(states, actions)
+    np.testing.assert_allclose(q, reward + config.gamma**config.hold * critic.value(predicted))
+
+
+class _RandomActor:
+    """Uniform random torques, held: what run_episode needs of an agent."""
+
+    def __init__(self, config, rng):
+        self.config, self.rng = config, rng
+
+    def act(self, state, rng):
+        return float(rng.uniform(-5, 5)), 0.0
+
+    def critic_step(self, *args):
+        pass

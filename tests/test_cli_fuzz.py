@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from emrl import cli, media, run
+from emrl import cli, media, reproduce, run
 
-TOKENS = ["tasks", "render", "train", "evaluate", "pendulum", "swingup", "acrobot", "balance",
+TOKENS = ["tasks", "render", "train", "evaluate", "reproduce", "--tasks", "--actors", "--grid",
+          "--backend", "ray", "--workers", "pendulum/swingup", "acrobot/x", "hold=1,2", "pendulum", "swingup", "acrobot", "balance",
           "cartpole", "--episodes", "--seed", "--out", "--actor", "--critic", "--set",
           "--policy", "--init", "--video", "--plot", "--strobe", "--resume", "--overwrite",
           "--bogus", "-x", "0", "-1", "3", "1e9", "nan", "inf", "abc", "softmax", "gradient",
@@ -21,8 +22,9 @@ def test_random_argv_never_raises(seed, monkeypatch, tmp_path, capsys):
     monkeypatch.setattr(run, "resume", lambda *args, **kwargs: [])
     monkeypatch.setattr(run, "evaluate_run", lambda *args, **kwargs: {})
     monkeypatch.setattr(media, "render_policy", lambda *args, **kwargs: [])
+    monkeypatch.setattr(reproduce, "reproduce", lambda *args, **kwargs: {"groups": []})
     rng = np.random.default_rng(seed)
-    for _ in range(60):
+    for _ in range(80):
         argv = list(rng.choice(TOKENS, size=rng.integers(0, 7)))
         try:
             code = cli.main(argv)

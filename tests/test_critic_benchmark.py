@@ -14,7 +14,7 @@ def test_holding_the_action_makes_its_effect_visible_to_monte_carlo():
 
 
 def test_default_critic_is_scored_against_monte_carlo():
-    config = cb.variant_config(cb.VARIANTS["V+A (default)"])
+    config = cb.variant_config(cb.VARIANTS["V+A"])
     tests = cb.make_test_set(config, 10, 10, seed=8)
     scores = cb.evaluate_variant(config, episodes=2, seed=1, tests=tests)
     assert len(scores) == 2
