@@ -6,6 +6,7 @@ import numpy as np
 
 from emrl.config import AgentConfig
 from emrl.critic import Critic
+from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 
 
@@ -14,20 +15,19 @@ class _NGnetActor:
 
     def __init__(self, config: AgentConfig, torque_limit: float):
         self.config = config
-        self.state_scale = np.asarray(config.state_scale, dtype=float)
+        self.features = StateFeatures(config.state_scale, config.periodic_inputs)
         self.torque_limit = float(torque_limit)
-        self.net = NGnet(self.state_scale.size, 1, config.actor_net)
+        self.net = NGnet(self.features.dim, 1, config.actor_net)
         variance = config.initial_exploration**2
-        if config.actor_grid:  # units tiling the scaled state box [-1, 1]^S
-            axes = [np.linspace(-1.0, 1.0, config.actor_grid)] * self.state_scale.size
-            for centre in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(
-                    -1, self.state_scale.size):
+        if config.actor_grid:  # units tiling the state box |x_k| <= state_scale_k
+            for centre in self.features.grid(config.actor_grid):
                 self.net.add_unit(centre, [0.0], variance=variance)
         else:
-            self.net.add_unit(np.zeros(self.state_scale.size), [0.0], variance=variance)
+            self.net.add_unit(self.features(np.zeros(self.features.scale.size))[0], [0.0],
+                              variance=variance)
 
     def _inputs(self, states: np.ndarray) -> np.ndarray:
-        return np.atleast_2d(states) / self.state_scale
+        return self.features(states)
 
     def deterministic(self, states: np.ndarray) -> np.ndarray:
         """Omega(x): the expected output E[u | x], clipped to the torque limit; (T,)."""

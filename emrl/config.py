@@ -48,6 +48,7 @@ class AgentConfig:
     gradient_step: float = 2.0  # previous method: u target = u + step dQ/du [here]
     gradient_noise: float = 1.5  # previous method: exploration noise std [here]
     state_scale: tuple[float, ...] = (3.1416, 8.0)  # inputs divided by this [here]
+    periodic_inputs: bool = False  # angles enter the NGnets as (cos, sin) [here]
     critic_net: NGnetConfig = NGnetConfig(
         init_width=0.25, init_variance=1.0, prior_samples=1.0, produce_distance=2.0,
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.99,

@@ -25,6 +25,7 @@ from typing import Callable
 import numpy as np
 
 from emrl.config import AgentConfig
+from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 from suite.common import wrap_angle
 
@@ -34,37 +35,39 @@ Policy = Callable[[np.ndarray], np.ndarray]  # states (T, S) -> actions (T,)
 class Critic:
     """Q(x, u) as one NGnet on (x, u), or V(x) + A(x, u) as two (`advantage_critic`).
 
-    Inputs are scaled: x by `state_scale`, u by the torque limit, so that the NGnet's unit
-    widths are in comparable units.
+    Inputs are scaled: x by `state_scale` (periodic in the angles with `periodic_inputs`, see
+    emrl/features.py), u by the torque limit, so that the NGnet's unit widths are in
+    comparable units.
     """
 
     def __init__(self, config: AgentConfig, torque_limit: float):
         """A critic with no units; the first update produces them."""
         self.config = config
         self.state_scale = np.asarray(config.state_scale, dtype=float)
+        self.features = StateFeatures(config.state_scale, config.periodic_inputs)
         self.torque_limit = float(torque_limit)
-        state_dim = self.state_scale.size
+        state_dim, input_dim = self.state_scale.size, self.features.dim
         # Q, or A in the V + A form; the model of the V + model form.
         self.q_net = self.model_net = None
         if config.advantage_model:
-            self.model_net = NGnet(state_dim + 1, state_dim + 1, config.model_net)
+            self.model_net = NGnet(input_dim + 1, state_dim + 1, config.model_net)
         else:
-            self.q_net = NGnet(state_dim + 1, 1, config.critic_net)
+            self.q_net = NGnet(input_dim + 1, 1, config.critic_net)
         self.v_net = None
         if config.advantage_critic:  # V(x) takes the state part of the critic's unit widths
             widths = np.broadcast_to(np.asarray(config.critic_net.init_width, float),
-                                     (state_dim + 1,))
+                                     (input_dim + 1,))
             v_config = dataclasses.replace(config.critic_net,
                                            init_width=tuple(float(w) for w in widths[:-1]))
-            self.v_net = NGnet(state_dim, 1, v_config)
+            self.v_net = NGnet(input_dim, 1, v_config)
         # Decision transitions (x, u, R, gamma^k, x') kept for the advantage net's replay.
         self.buffer = np.zeros((0, 2 * state_dim + 3))
 
     # ----------------------------------------------------------------- evaluation
     def _inputs(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        states = np.atleast_2d(states) / self.state_scale
-        actions = np.asarray(actions, dtype=float).reshape(states.shape[0], 1)
-        return np.concatenate([states, actions / self.torque_limit], axis=1)
+        inputs = self.features(states)
+        actions = np.asarray(actions, dtype=float).reshape(inputs.shape[0], 1)
+        return np.concatenate([inputs, actions / self.torque_limit], axis=1)
 
     @staticmethod
     def _predict(net: NGnet, inputs: np.ndarray) -> np.ndarray:
@@ -72,7 +75,7 @@ class Critic:
 
     def value(self, states: np.ndarray) -> np.ndarray:
         """V(x) of the V + A form, (T,)."""
-        return self._predict(self.v_net, np.atleast_2d(states) / self.state_scale)
+        return self._predict(self.v_net, self.features(states))
 
     def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Q(x, u) for a batch of states (T, S) and actions (T,) or (T, 1) -> (T,)."""
@@ -128,7 +131,7 @@ class Critic:
             self.q_net.partial_fit(inputs, np.reshape(targets, (-1, 1)),
                                    batch_size=self.config.replay_batch)
             return
-        scaled = np.atleast_2d(states) / self.state_scale
+        scaled = self.features(states)
         if self.model_net is not None:
             self.v_net.partial_fit(scaled, np.reshape(targets, (-1, 1)))
             self.model_net.partial_fit(inputs, self._outcome_targets(states, next_states,
@@ -168,7 +171,7 @@ class Critic:
                           next_states[order], data["rewards"][order], data["discounts"][order])
             return
         fine = data["step_states"]
-        fine_scaled = fine[:-1] / self.state_scale
+        fine_scaled = self.features(fine[:-1])
         step_discount = np.full(fine.shape[0] - 1, cfg.gamma)
         step_lambda = cfg.trace_lambda ** (1.0 / cfg.hold)
         transition = np.concatenate([states, data["actions"][:, None], data["rewards"][:, None],

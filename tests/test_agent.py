@@ -10,6 +10,7 @@ from emrl import run
 from emrl.actor import GradientActor, SoftmaxActor
 from emrl.config import default_config, with_overrides
 from emrl.critic import Critic, lambda_returns
+from emrl.features import StateFeatures
 from suite import rollout
 from suite.common import wrap_angle
 
@@ -108,7 +109,7 @@ def test_actor_importance_weights_are_20b():
     draws = [actor.act(s, rng) for s in states]
     actions = np.array([u for u, _ in draws])
     log_densities = np.array([logp for _, logp in draws])
-    direct = np.array([mixture_density(actor.net, s / actor.state_scale, u)
+    direct = np.array([mixture_density(actor.net, actor.features(s)[0], u)
                        for s, u in zip(states, actions)])
     np.testing.assert_allclose(np.exp(log_densities), direct, rtol=1e-6)
     calls = []
@@ -150,7 +151,7 @@ def test_acting_samples_from_the_actor_and_clips():
     state = np.array([0.3, 0.5])
     rng = np.random.default_rng(3)
     draws = np.array([actor.act(state, rng)[0] for _ in range(20_000)])
-    x = state / actor.state_scale
+    x = actor.features(state)[0]
     weights = np.exp(actor.net.log_unit_weights(x))[0]
     unit_means = actor.net.regressors[:, 0, :] @ np.append(x, 1.0)
     mean = weights @ unit_means
@@ -231,3 +232,15 @@ class _RandomActor:
 
     def critic_step(self, *args):
         pass
+
+
+def test_periodic_features_join_the_two_sides_of_the_wrap():
+    features = StateFeatures((np.pi, 8.0), periodic=True)
+    either_side = features(np.array([[np.pi - 1e-3, 0.5], [-np.pi + 1e-3, 0.5]]))
+    assert features.dim == 3 and np.abs(either_side[0] - either_side[1]).max() < 1e-3
+    np.testing.assert_allclose(features(np.array([0.0, 4.0])), [[1 / np.pi, 0.0, 0.5]])
+    plain = StateFeatures((np.pi, 8.0), periodic=False)
+    assert plain.dim == 2 and np.abs(plain(np.array([[np.pi, 0.0]]))
+                                     - plain(np.array([[-np.pi, 0.0]]))).max() == 2.0
+    grid = features.grid(5)
+    assert grid.shape == (25, 3) and len({tuple(np.round(g, 9)) for g in grid}) == 25

@@ -79,12 +79,24 @@ def run_config():
     (["train", "pendulum", "swingup", "--out", "x", "--set", "gama=0.9"], "unknown config key"),
     (["train", "pendulum", "swingup", "--out", "x", "--set", "gamma=2"], "gamma"),
     (["train", "pendulum", "swingup", "--out", "x", "--set", "gamma"], "KEY=VALUE"),
+    (["train", "pendulum", "swingup", "--out", "x", "--set", "temperature=0"], "temperature"),
+    (["train", "pendulum", "swingup", "--out", "x", "--set", "replay_sweeps=-1"],
+     "replay_sweeps"),
+    (["train", "pendulum", "swingup", "--out", "x", "--set", "hold=1.5"], "bad value for hold"),
+    (["train", "pendulum", "swingup", "--out", "x", "--episodes", "-3"], "at least 1"),
+    (["train", "pendulum", "swingup", "--out", "x", "--bogus"], "unrecognized arguments"),
+    (["train", "pendulum", "balance", "--out", "x"], "valid: pendulum swingup"),
+    (["train", "pendulum", "swingup", "--out", "/proc/nope/x"], "/proc/nope"),
     (["evaluate", "nowhere"], "no such file"),
 ])
 def test_bad_train_and_evaluate_input_is_one_line(argv, message, capsys, tmp_path,
                                                   monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert cli.main(argv) == 2
+    try:
+        code = cli.main(argv)
+    except SystemExit as exit_:  # argparse's own usage errors
+        code = exit_.code
+    assert code == 2
     error = capsys.readouterr().err
     assert message in error and error.count("\n") == 1
     assert not (tmp_path / "x").exists()
