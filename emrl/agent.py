@@ -24,6 +24,7 @@ class Episode:
     discounts: list = dataclasses.field(default_factory=list)  # gamma^(steps held)
     step_states: list = dataclasses.field(default_factory=list)  # every 0.01 s state
     step_rewards: list = dataclasses.field(default_factory=list)  # every 0.01 s reward
+    terminal: bool = False  # ended by a fall (AgentConfig.fall_angle), not by the time limit
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The trajectory as arrays."""
@@ -31,7 +32,8 @@ class Episode:
                 "log_densities": np.array(self.log_densities),
                 "rewards": np.array(self.rewards), "discounts": np.array(self.discounts),
                 "step_states": np.array(self.step_states),
-                "step_rewards": np.array(self.step_rewards)}
+                "step_rewards": np.array(self.step_rewards),
+                "terminal": np.array(self.terminal)}
 
 
 class Agent:

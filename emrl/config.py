@@ -34,7 +34,8 @@ class AgentConfig:
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
-    advantage_model: bool = False  # V + model form: Q = R^ + gamma^k V(x^'), see critic.py
+    advantage_model: bool = True  # V + model form: Q = R^ + gamma^k V(x^'), see critic.py;
+    # slope sign at resolved states 0.9-0.98 against 0.6-0.8 for the A net [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
     actor_every_step: bool = False  # quadrature fit at every 0.01 s state, not only the
@@ -48,7 +49,10 @@ class AgentConfig:
     gradient_step: float = 2.0  # previous method: u target = u + step dQ/du [here]
     gradient_noise: float = 1.5  # previous method: exploration noise std [here]
     state_scale: tuple[float, ...] = (3.1416, 8.0)  # inputs divided by this [here]
-    periodic_inputs: bool = False  # angles enter the NGnets as (cos, sin) [here]
+    fall_angle: float = 0.0  # > 0: a training episode ends, terminal (V = 0), once an
+    # observed angle leaves +-fall_angle rad; 0 = never [here]
+    periodic_inputs: bool = True  # angles enter the NGnets as (cos, sin), so that hanging
+    # (q = +-pi) is one place, not two ends of the input box [here]
     critic_net: NGnetConfig = NGnetConfig(
         init_width=0.25, init_variance=1.0, prior_samples=1.0, produce_distance=2.0,
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.99,
@@ -93,6 +97,7 @@ class AgentConfig:
             "actor_grid": isinstance(self.actor_grid, int) and self.actor_grid >= 0,
             "gradient_step": self.gradient_step > 0,
             "gradient_noise": self.gradient_noise >= 0,
+            "fall_angle": self.fall_angle >= 0,
             "state_scale": len(self.state_scale) > 0 and all(s > 0 for s in self.state_scale),
         }
         for name, ok in checks.items():
@@ -131,13 +136,16 @@ def _faithful(config: AgentConfig) -> AgentConfig:
     """The paper's critic as written: one-step target (13), on-line only, no hold."""
     return dataclasses.replace(config, critic="faithful", hold=1, trace_lambda=0.0,
                                replay_sweeps=0, online_critic=True, advantage_critic=False,
-                               actor_fit="importance", replay_batch=1)
+                               actor_fit="importance", replay_batch=1, advantage_model=False,
+                               periodic_inputs=False, train_init="default")
 
 
 _TASK_DEFAULTS = {
+    # T = 0.15 and mixed starts: seeds 0-3, 4/4 solved within 40 episodes (T = 0.1: 3/4,
+    # T = 0.25: 2/3 with nu1 = 4); upright starts alone never learned to swing up from hanging.
     ("pendulum", "swingup"): dict(state_scale=(3.1416, 8.0), initial_exploration=2.5,
-                                  actor_grid=13, temperature=0.5, gradient_step=2.0,
-                                  gradient_noise=1.5),
+                                  actor_grid=13, temperature=0.15, gradient_step=2.0,
+                                  gradient_noise=1.5, train_init="mixed"),
     ("acrobot", "balance"): dict(state_scale=(0.3, 0.6, 2.0, 4.0), initial_exploration=3.0,
                                  temperature=0.5, gradient_step=4.0, gradient_noise=2.0,
                                  gamma=0.99),

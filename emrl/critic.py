@@ -74,8 +74,15 @@ class Critic:
         return net.predict(inputs)[:, 0] if net.n_units else np.zeros(inputs.shape[0])
 
     def value(self, states: np.ndarray) -> np.ndarray:
-        """V(x) of the V + A form, (T,)."""
-        return self._predict(self.v_net, self.features(states))
+        """V(x) of the V + A form, (T,); 0 at fallen states (terminal, see `fallen`)."""
+        value = self._predict(self.v_net, self.features(states))
+        if self.config.fall_angle > 0:
+            value[self.fallen(states)] = 0.0
+        return value
+
+    def fallen(self, states: np.ndarray) -> np.ndarray | bool:
+        """Whether states are fallen (terminal); see `fallen`."""
+        return fallen(states, self.config)
 
     def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Q(x, u) for a batch of states (T, S) and actions (T,) or (T, 1) -> (T,)."""
@@ -173,6 +180,7 @@ class Critic:
         fine = data["step_states"]
         fine_scaled = self.features(fine[:-1])
         step_discount = np.full(fine.shape[0] - 1, cfg.gamma)
+        step_discount[-1] *= not data["terminal"]  # nothing follows a fall
         step_lambda = cfg.trace_lambda ** (1.0 / cfg.hold)
         transition = np.concatenate([states, data["actions"][:, None], data["rewards"][:, None],
                                      data["discounts"][:, None], next_states], axis=1)
@@ -226,3 +234,15 @@ def lambda_returns(rewards: np.ndarray, bootstrap: np.ndarray, discount: np.ndar
                                                 + trace_lambda * following)
         returns[j] = following
     return returns
+
+
+def fallen(states: np.ndarray, config: AgentConfig) -> np.ndarray | bool:
+    """Whether an observed angle is beyond `config.fall_angle` (never if it is 0).
+
+    States (S,) give a bool, (T, S) an array; angles are the first half of a state.
+    """
+    if config.fall_angle <= 0:
+        return False if np.ndim(states) == 1 else np.zeros(len(states), bool)
+    angles = np.atleast_2d(states)[:, :np.size(config.state_scale) // 2]
+    beyond = (np.abs(angles) > config.fall_angle).any(axis=1)
+    return beyond if np.ndim(states) > 1 else bool(beyond[0])

@@ -29,16 +29,16 @@ BEHAVIOUR_NOISE = 4.0  # N m: enough to topple the pendulum now and then, so tes
 MC_ROLLOUTS = 16
 HORIZON_SECONDS = 5.0  # Monte-Carlo returns are truncated here (gamma^500 = 0.007)
 
+_Q_FORM = dict(advantage_critic="false", advantage_model="false")
 VARIANTS = {  # config overrides on the pendulum's defaults, as `emrl train --set` takes them
-    "faithful (13)": dict(hold="1", trace_lambda="0", replay_sweeps="0",
-                          advantage_critic="false"),
-    "traces": dict(hold="1", trace_lambda="0.8", replay_sweeps="1", advantage_critic="false"),
-    "replay": dict(hold="1", trace_lambda="0", replay_sweeps="3", advantage_critic="false"),
-    "hold 10": dict(hold="10", trace_lambda="0", replay_sweeps="0", advantage_critic="false"),
-    "hold+traces+replay": dict(hold="10", trace_lambda="0.95", replay_sweeps="3",
-                               advantage_critic="false"),
+    "faithful (13)": dict(hold="1", trace_lambda="0", replay_sweeps="0", periodic_inputs="false",
+                          **_Q_FORM),
+    "traces": dict(hold="1", trace_lambda="0.8", replay_sweeps="1", **_Q_FORM),
+    "replay": dict(hold="1", trace_lambda="0", replay_sweeps="3", **_Q_FORM),
+    "hold 10": dict(hold="10", trace_lambda="0", replay_sweeps="0", **_Q_FORM),
+    "hold+traces+replay": dict(hold="10", trace_lambda="0.95", replay_sweeps="3", **_Q_FORM),
     "V+A": dict(advantage_model="false"),
-    "V+model": dict(advantage_model="true"),
+    "V+model (default)": dict(),
 }
 
 

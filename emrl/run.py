@@ -21,6 +21,7 @@ import suite
 from emrl import evaluation, npzfile
 from emrl.agent import Agent, Episode
 from emrl.config import AgentConfig
+from emrl.critic import fallen
 from suite import rollout
 
 PROGRESS_FIELDS = (
@@ -63,9 +64,11 @@ def run_episode(env, agent: Agent, rng: np.random.Generator) -> Episode:
             discount *= cfg.gamma
             episode.step_rewards.append(time_step.reward)
             episode.step_states.append(observation_vector(time_step.observation))
-            if time_step.last():
+            episode.terminal = fallen(episode.step_states[-1], cfg)
+            if time_step.last() or episode.terminal:
                 break
         next_state = observation_vector(time_step.observation)
+        discount *= not episode.terminal  # a fall ends the episode: nothing follows
         if cfg.online_critic:
             agent.critic_step(state, action, reward, discount, next_state)  # 1-3, (13)
         episode.actions.append(action)
@@ -74,6 +77,8 @@ def run_episode(env, agent: Agent, rng: np.random.Generator) -> Episode:
         episode.discounts.append(discount)
         episode.states.append(next_state)
         state = next_state
+        if episode.terminal:
+            break
     return episode
 
 

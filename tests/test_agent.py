@@ -27,6 +27,12 @@ def spy(net, calls):
     net.partial_fit = recording
 
 
+def plain(config):
+    """The config with the Q-form critic on unscaled-angle inputs, as the actor tests need."""
+    return dataclasses.replace(config, advantage_critic=False, advantage_model=False,
+                               periodic_inputs=False)
+
+
 def trained_critic(config, rng):
     critic = Critic(config, 5.0)
     states = rng.uniform(-1, 1, (300, 2)) * np.array([3.0, 6.0])
@@ -52,7 +58,8 @@ def test_q_critic_target_is_13():
 
 
 def test_advantage_critic_learns_v_and_the_one_step_advantage():
-    config = default_config("pendulum", "swingup")
+    config = with_overrides(default_config("pendulum", "swingup"),
+                            {"advantage_model": "false", "periodic_inputs": "false"})
     assert config.advantage_critic
     critic = Critic(config, 5.0)
     critic.v_net.add_unit([0.0, 0.0], [2.0], width=3.0)
@@ -99,8 +106,9 @@ def mixture_density(net, x, u):
 
 
 def test_actor_importance_weights_are_20b():
-    config = dataclasses.replace(default_config("pendulum", "swingup"), actor_fit="importance",
-                                 max_log_weight=50.0, actor_grid=0, temperature=2.0)
+    config = dataclasses.replace(plain(default_config("pendulum", "swingup")),
+                                 actor_fit="importance", max_log_weight=50.0, actor_grid=0,
+                                 temperature=2.0)
     rng = np.random.default_rng(1)
     critic = trained_critic(config, rng)
     actor = SoftmaxActor(config, 5.0)
@@ -123,8 +131,8 @@ def test_actor_importance_weights_are_20b():
 
 
 def test_quadrature_weights_are_the_normalised_softmax_per_state():
-    config = dataclasses.replace(default_config("pendulum", "swingup"), quadrature_points=5,
-                                 actor_grid=0)
+    config = dataclasses.replace(plain(default_config("pendulum", "swingup")),
+                                 quadrature_points=5, actor_grid=0)
     rng = np.random.default_rng(2)
     critic = trained_critic(config, rng)
     actor = SoftmaxActor(config, 5.0)
@@ -144,7 +152,7 @@ def test_quadrature_weights_are_the_normalised_softmax_per_state():
 
 
 def test_acting_samples_from_the_actor_and_clips():
-    config = dataclasses.replace(default_config("pendulum", "swingup"), actor_grid=0,
+    config = dataclasses.replace(plain(default_config("pendulum", "swingup")), actor_grid=0,
                                  initial_exploration=0.5)
     actor = SoftmaxActor(config, 5.0)
     actor.net.add_unit([0.2, 0.0], [1.5], width=0.3, variance=0.09)
@@ -168,7 +176,7 @@ def test_acting_samples_from_the_actor_and_clips():
 
 
 def test_gradient_actor_moves_toward_higher_q():
-    config = dataclasses.replace(default_config("pendulum", "swingup", actor="gradient"),
+    config = dataclasses.replace(plain(default_config("pendulum", "swingup", actor="gradient")),
                                  actor_grid=0)
     rng = np.random.default_rng(4)
     critic = trained_critic(config, rng)  # Q rises with u everywhere
@@ -182,7 +190,7 @@ def test_gradient_actor_moves_toward_higher_q():
 def test_config_overrides_and_validation():
     config = default_config("pendulum", "swingup")
     changed = with_overrides(config, {"temperature": "0.3", "critic_net.ridge": "0.05",
-                                      "advantage_critic": "false"})
+                                      "advantage_critic": "false", "advantage_model": "false"})
     assert changed.temperature == 0.3 and changed.critic_net.ridge == 0.05
     assert not changed.advantage_critic
     with pytest.raises(ValueError, match="unknown config key 'temprature'"):
@@ -244,3 +252,19 @@ def test_periodic_features_join_the_two_sides_of_the_wrap():
                                      - plain(np.array([[-np.pi, 0.0]]))).max() == 2.0
     grid = features.grid(5)
     assert grid.shape == (25, 3) and len({tuple(np.round(g, 9)) for g in grid}) == 25
+
+
+def test_a_fall_ends_the_training_episode_as_terminal():
+    config = dataclasses.replace(default_config("acrobot", "balance"), fall_angle=0.3)
+    env = suite.load("acrobot", "balance", task_kwargs={"random": np.random.RandomState(0)})
+    rng = np.random.default_rng(0)
+    episode = run.run_episode(env, _RandomActor(config, rng), rng)
+    data = episode.arrays()
+    angles = data["step_states"][:, :2]
+    assert episode.terminal and np.abs(angles[-1]).max() > 0.3
+    assert np.abs(angles[:-1]).max() <= 0.3  # it stops at the first fallen state
+    assert data["discounts"][-1] == 0.0 and np.all(data["discounts"][:-1] > 0)
+    critic = Critic(config, 20.0)
+    critic.v_net.add_unit(np.zeros(critic.features.dim), [5.0], width=10.0)
+    values = critic.value(data["step_states"])
+    assert values[-1] == 0.0 and np.all(values[:-1] != 0.0)

@@ -175,12 +175,12 @@ def test_non_finite_statistics_stop_training_and_keep_the_last_checkpoint(tmp_pa
         diagnostics = learn(self, episode, rng)
         calls["n"] += 1
         if calls["n"] == 2:
-            self.critic.q_net._stats[0, 0] = np.nan
+            self.critic.v_net._stats[0, 0] = np.nan
         return diagnostics
 
     monkeypatch.setattr(Agent, "learn_episode", poisoned)
     out = tmp_path / "run"
-    with pytest.raises(run.NumericalError, match=r"critic_q/stats.*episode 2"):
+    with pytest.raises(run.NumericalError, match=r"critic_v/stats.*episode 2"):
         run.train(run_config(), 0, 3, out, media=False)
     assert run.load_agent(out).episode == 1
     assert len(run.read_progress(out / "progress.csv")) == 1
