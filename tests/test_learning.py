@@ -1,20 +1,41 @@
 """Regression on the learned return: a fixed seed, a fixed number of episodes.
 
-Measured with `emrl train pendulum swingup --episodes 20 --seed 0` on the development machine:
-after episode 20 the deterministic actor succeeds from 30% of the 30 evaluation starts (0%
-after episodes 1-16) and its mean evaluation return is 373 (258 after episode 1). The
-thresholds leave room for last-bit differences of BLAS on other machines. The hanging start
-is not asserted: the learner does not reach it (see the README's results).
+Measured with `emrl train pendulum swingup --episodes 20 --seed 0` on the development machine
+(the default learner): the deterministic actor succeeds from 0% of the 30 evaluation starts
+after episodes 1-17 and 96% after episode 20; its return from hanging still rises from 5 to
+322 and its mean evaluation return from 170 to 543 (the hanging start itself succeeds from
+episode 26, later than this test looks). The thresholds leave room for last-bit differences of
+BLAS and libm on other machines.
+
+The acrobot learns nothing yet (see the README): its test checks that a short run stays finite
+with bounded units and is evaluated, not a learned return.
 """
+
+import numpy as np
 
 from emrl import run
 from emrl.config import default_config
 
 
-def test_pendulum_learns_to_catch_from_the_upper_states():
+def test_pendulum_learns_to_swing_up_and_balance():
     rows = run.train(default_config("pendulum", "swingup"), seed=0, episodes=20)
     first, last = rows[0], rows[-1]
     assert first["success_fraction"] == 0.0
-    assert last["success_fraction"] >= 0.2
-    assert last["eval_mean_return"] >= first["eval_mean_return"] + 80
+    assert last["success_fraction"] >= 0.8
+    assert last["hanging_return"] >= 250.0
+    assert last["eval_mean_return"] >= first["eval_mean_return"] + 250.0
     assert last["critic_mc_correlation"] > 0.5
+
+
+def test_acrobot_short_run_stays_finite_and_bounded(tmp_path):
+    config = default_config("acrobot", "balance")
+    rows = run.train(config, seed=0, episodes=3, out=tmp_path / "acrobot", media=False)
+    assert [row["episode"] for row in rows] == [1, 2, 3]
+    assert all(np.isfinite(row["eval_mean_return"]) and row["eval_mean_return"] > 0
+               for row in rows)
+    agent = run.load_agent(tmp_path / "acrobot").agent
+    assert set(agent.nets()) == {"critic_v", "critic_model", "actor"}
+    for name, net in agent.nets().items():
+        assert 1 <= net.n_units <= net.config.max_units, name
+        assert all(np.isfinite(v).all() for v in net.state_dict().values()
+                   if v.dtype.kind == "f"), name

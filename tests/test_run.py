@@ -68,6 +68,30 @@ def test_same_seed_same_results_different_seed_different(tmp_path):
     assert progress(5) != progress(6)
 
 
+def test_results_do_not_depend_on_the_blas_thread_count(tmp_path):
+    """Rerun in fresh processes with 1 and 2 BLAS threads: the same progress and agent."""
+    import os
+    import subprocess
+    import sys
+
+    results = []
+    for threads in ("1", "2"):
+        out = tmp_path / f"threads{threads}"
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads,
+               "MKL_NUM_THREADS": threads}
+        subprocess.run([sys.executable, "-m", "emrl.cli", "train", "pendulum", "swingup",
+                        "--episodes", "2", "--seed", "4", "--out", str(out), "--no-media"],
+                       check=True, env=env, capture_output=True)
+        rows = [{k: v for k, v in row.items() if k != "wall_time"}
+                for row in run.read_progress(out / "progress.csv")]
+        with np.load(out / "agent.npz", allow_pickle=False) as arrays:
+            results.append((rows, {k: arrays[k] for k in arrays.files}))
+    (rows_1, agent_1), (rows_2, agent_2) = results
+    assert rows_1 == rows_2 and agent_1.keys() == agent_2.keys()
+    for key in agent_1:
+        np.testing.assert_array_equal(agent_1[key], agent_2[key], err_msg=key)
+
+
 def run_config():
     from emrl.config import default_config
 
