@@ -6,7 +6,8 @@ import pytest
 from emrl import cli, media, reproduce, run
 
 TOKENS = ["tasks", "render", "train", "evaluate", "reproduce", "--tasks", "--actors", "--grid",
-          "--backend", "ray", "--workers", "pendulum/swingup", "acrobot/x", "hold=1,2", "pendulum", "swingup", "acrobot", "balance",
+          "--backend", "ray", "--workers", "pendulum/swingup", "acrobot/x", "hold=1,2",
+          "pendulum", "swingup", "acrobot", "balance",
           "cartpole", "--episodes", "--seed", "--out", "--actor", "--critic", "--set",
           "--policy", "--init", "--video", "--plot", "--strobe", "--resume", "--overwrite",
           "--bogus", "-x", "0", "-1", "3", "1e9", "nan", "inf", "abc", "softmax", "gradient",
