@@ -51,23 +51,26 @@ def _parser() -> argparse.ArgumentParser:
 
     reproduce = commands.add_parser(
         "reproduce", help="many seeds x tasks x actors (x a config grid), then a report")
-    reproduce.add_argument("--seeds", type=_positive_int, default=10)
-    reproduce.add_argument("--first-seed", type=_non_negative_int, default=0)
+    reproduce.add_argument("--seeds", type=_positive_int, default=10, help="seeds per group")
+    reproduce.add_argument("--first-seed", type=_non_negative_int, default=0,
+                           help="seeds are FIRST_SEED .. FIRST_SEED + SEEDS - 1")
     reproduce.add_argument("--episodes", type=_positive_int, default=40,
                            help="the budget of each run")
     reproduce.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
                            help="comma-separated DOMAIN/TASK")
-    reproduce.add_argument("--actors", default="softmax,gradient")
-    reproduce.add_argument("--critics", default="best")
+    reproduce.add_argument("--actors", default="softmax,gradient", help="comma-separated")
+    reproduce.add_argument("--critics", default="best", help="comma-separated: best, faithful")
     reproduce.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                            help="override a config value in every run (repeatable)")
     reproduce.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2",
                            help="sweep: one group of runs per value (repeatable: all "
                                 "combinations)")
-    reproduce.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1)
+    reproduce.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
+                           help="processes (local) or CPUs of a local Ray; default: all")
     reproduce.add_argument("--backend", choices=("local", "ray"), default="local")
     reproduce.add_argument("--address", help="Ray cluster to join (default: start a local Ray)")
-    reproduce.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/reproduce"))
+    reproduce.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/reproduce"),
+                           help="report folder; the runs go in OUT/runs")
     reproduce.add_argument("--videos", type=pathlib.Path, default=pathlib.Path("videos"),
                            help="folder for the paper's figures and the MP4s")
     reproduce.add_argument("--no-figures", action="store_true",
@@ -184,6 +187,8 @@ def _grid(items: list[str]) -> dict[str, list[str]]:
 def _reproduce(args) -> None:
     from emrl import config, reproduce
 
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
     jobs = reproduce.make_jobs(
         _task_list(args.tasks), _choices(args.actors, config.ACTORS, "actor"),
         _choices(args.critics, config.CRITICS, "critic"),

@@ -139,6 +139,7 @@ def test_report_files_from_run_folders(tmp_path):
     (["--grid", "temperature"], "--grid takes KEY=V1,V2"),
     (["--set", "gamma=2"], "gamma is out of range"),
     (["--backend", "spark"], "invalid choice"),
+    (["--address", "10.0.0.1:6379"], "--address needs --backend ray"),
 ])
 def test_reproduce_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, message):
     out = tmp_path / "out"
