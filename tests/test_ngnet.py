@@ -286,3 +286,15 @@ def test_mini_batch_recovers_the_true_ngnet_like_the_stepwise_one():
     np.testing.assert_array_equal(zero.statistics()["xx"], before)
     with pytest.raises(ValueError, match="batch_size"):
         zero.partial_fit(x[:5], y[:5], batch_size=0)
+
+
+def test_saved_files_get_the_usual_permissions(tmp_path):
+    import os
+
+    net = NGnet(2, 1)
+    net.add_unit([0.0, 0.0], [1.0])
+    net.save(tmp_path / "net.npz")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "net.npz").stat().st_mode & 0o777 == 0o666 & ~umask
+    assert not list(tmp_path.glob("*.tmp.npz"))
