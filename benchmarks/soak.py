@@ -3,10 +3,13 @@
     python benchmarks/soak.py DOMAIN TASK [--episodes 300] [--seed 0]
 
 Training stops with emrl.run.NumericalError if any network state turns non-finite; every 25
-episodes this prints the unit counts, the success fraction and the process's resident memory.
+episodes this prints the unit counts, the success fraction and the process's resident memory,
+before and after glibc's malloc_trim(0): the first grows while the allocator keeps freed
+blocks of the NGnets' temporary arrays, the second is what is still held (Linux, glibc).
 """
 
 import argparse
+import ctypes
 import resource
 
 from emrl import config, run
@@ -17,6 +20,15 @@ def resident_mib() -> float:
     with open("/proc/self/statm") as file:
         pages = int(file.read().split()[1])
     return pages * resource.getpagesize() / 2**20
+
+
+def trimmed_mib() -> float:
+    """Resident memory after returning the allocator's free blocks to the system, MiB."""
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc: report the plain figure
+        pass
+    return resident_mib()
 
 
 def main() -> None:
@@ -31,7 +43,8 @@ def main() -> None:
         if row["episode"] % 25 == 0 or row["episode"] == 1:
             print(f"episode {row['episode']:>4}: critic units {row['critic_units']:>4}, actor "
                   f"units {row['actor_units']:>4}, success {row['success_fraction']:.2f}, "
-                  f"RSS {resident_mib():.0f} MiB, {row['wall_time']:.0f} s", flush=True)
+                  f"RSS {resident_mib():.0f} MiB, after malloc_trim {trimmed_mib():.0f} MiB, "
+                  f"{row['wall_time']:.0f} s", flush=True)
 
     cfg = config.default_config(args.domain, args.task)
     run.train(cfg, args.seed, args.episodes, progress=progress)
