@@ -130,7 +130,7 @@ def _is_finished(job: Job, folder: pathlib.Path) -> bool:
 
 def _write_files(folder: pathlib.Path, files: dict[str, bytes]) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    for name in ("config.json", "progress.csv", "agent.npz"):  # agent last: marks it done
+    for name in _RUN_FILES:  # agent.npz last: with it, the run counts as done
         temporary = folder / f".{name}.tmp"
         temporary.write_bytes(files[name])
         os.replace(temporary, folder / name)
