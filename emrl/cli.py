@@ -194,6 +194,7 @@ def _reproduce(args) -> None:
         _choices(args.critics, config.CRITICS, "critic"),
         range(args.first_seed, args.first_seed + args.seeds), args.episodes,
         fixed=_overrides(args.set), grid=_grid(args.grid))
+    reproduce.prepare_root(args.out / "runs")
     from tqdm import tqdm
 
     command = "emrl " + " ".join(sys.argv[1:] if args.argv is None else args.argv)

@@ -177,6 +177,14 @@ def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
             ray.shutdown()
 
 
+def prepare_root(root: pathlib.Path) -> None:
+    """Creates the runs folder; an unwritable one raises OSError here, before any run."""
+    root.mkdir(parents=True, exist_ok=True)
+    probe = root / ".write-test"
+    probe.write_text("")
+    probe.unlink()
+
+
 def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers: int = 1,
             address: str | None = None, progress: Callable | None = None) -> None:
     """Runs every unfinished job into `root/NAME`; `progress(job)` after each one finishes."""
@@ -184,10 +192,7 @@ def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     if workers < 1:
         raise ValueError(f"workers must be at least 1; got {workers}")
-    root.mkdir(parents=True, exist_ok=True)
-    probe = root / ".write-test"
-    probe.write_text("")  # an unwritable folder fails here, before any run
-    probe.unlink()
+    prepare_root(root)
     done = progress or (lambda job: None)
     todo = []
     for job in jobs:

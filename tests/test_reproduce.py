@@ -140,12 +140,13 @@ def test_report_files_from_run_folders(tmp_path):
     (["--set", "gamma=2"], "gamma is out of range"),
     (["--backend", "spark"], "invalid choice"),
     (["--address", "10.0.0.1:6379"], "--address needs --backend ray"),
+    (["--out", "/proc/nope/x"], "/proc/nope"),
 ])
 def test_reproduce_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, message):
     out = tmp_path / "out"
     try:
         code = cli.main(["reproduce", "--out", str(out), "--seeds", "1", "--episodes", "1",
-                         *argv])
+                         *argv])  # a later --out wins
     except SystemExit as exit:  # argparse's own errors
         code = exit.code
     assert code == 2
