@@ -18,10 +18,12 @@ import time
 import mujoco
 import numpy as np
 
+import suite
+from emrl import agent as agent_module
 from emrl import evaluation, run
 from emrl.agent import Agent, critic_diagnostics
 from emrl.config import default_config
-from emrl import agent as agent_module
+from suite import rollout
 
 
 class Timer:
@@ -58,7 +60,7 @@ def measure(domain: str, task: str, warmup: int, episodes: int) -> dict:
     config = default_config(domain, task)
     rng = np.random.default_rng(0)
     env = run.make_env(config, 0)
-    eval_env = run.suite.load(domain, task)
+    eval_env = suite.load(domain, task)
     agent = Agent(config, env.physics.torque_limit())
     for _ in range(warmup):
         agent.learn_episode(run.run_episode(env, agent, rng), rng)
@@ -86,7 +88,7 @@ def measure(domain: str, task: str, warmup: int, episodes: int) -> dict:
             parts["evaluation"].append(time.perf_counter() - start)
     finally:
         agent_module.critic_diagnostics = critic_diagnostics
-    control_steps = run.rollout.episode_steps(env)
+    control_steps = rollout.episode_steps(env)
     physics_steps = control_steps * int(round(env.control_timestep() / env.physics.timestep()))
     raw = raw_step_seconds(env, physics_steps)
     medians = {name: float(np.median(values)) for name, values in parts.items()}

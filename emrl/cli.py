@@ -185,7 +185,7 @@ def _grid(items: list[str]) -> dict[str, list[str]]:
 
 
 def _reproduce(args) -> None:
-    from emrl import config, reproduce
+    from emrl import config, reproduce, run
 
     if args.address and args.backend != "ray":
         raise ValueError("--address needs --backend ray")
@@ -194,7 +194,7 @@ def _reproduce(args) -> None:
         _choices(args.critics, config.CRITICS, "critic"),
         range(args.first_seed, args.first_seed + args.seeds), args.episodes,
         fixed=_overrides(args.set), grid=_grid(args.grid))
-    reproduce.prepare_root(args.out / "runs")
+    run.make_writable_folder(args.out / "runs")
     from tqdm import tqdm
 
     command = "emrl " + " ".join(sys.argv[1:] if args.argv is None else args.argv)

@@ -77,12 +77,8 @@ class Critic:
         """V(x) of the V + A form, (T,); 0 at fallen states (terminal, see `fallen`)."""
         value = self._predict(self.v_net, self.features(states))
         if self.config.fall_angle > 0:
-            value[self.fallen(states)] = 0.0
+            value[fallen(states, self.config)] = 0.0
         return value
-
-    def fallen(self, states: np.ndarray) -> np.ndarray | bool:
-        """Whether states are fallen (terminal); see `fallen`."""
-        return fallen(states, self.config)
 
     def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Q(x, u) for a batch of states (T, S) and actions (T,) or (T, 1) -> (T,)."""
@@ -99,14 +95,14 @@ class Critic:
             return np.zeros(states.shape[0]), states
         outputs = self.model_net.predict(self._inputs(states, actions))
         next_states = states + outputs[:, :-1] * self.state_scale
-        angles = self.state_scale.size // 2  # observations: angles, then velocities
+        angles = self.features.angles  # observations: angles, then velocities
         next_states[:, :angles] = wrap_angle(next_states[:, :angles])
         return outputs[:, -1] * self.config.hold, next_states
 
     def _outcome_targets(self, states, next_states, rewards) -> np.ndarray:
         """Model targets ((x' - x) / scale, angles wrapped, and R / hold), (T, S + 1)."""
         change = np.atleast_2d(next_states) - np.atleast_2d(states)
-        angles = self.state_scale.size // 2
+        angles = self.features.angles
         change[:, :angles] = wrap_angle(change[:, :angles])
         return np.concatenate([change / self.state_scale,
                                np.reshape(rewards, (-1, 1)) / self.config.hold], axis=1)

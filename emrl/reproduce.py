@@ -37,8 +37,6 @@ from emrl import run
 BACKENDS = ("local", "ray")
 PAPER_EPISODES = {("pendulum", "swingup", "softmax"): 17, ("acrobot", "balance", "softmax"): 18,
                   ("pendulum", "swingup", "gradient"): 40, ("acrobot", "balance", "gradient"): 37}
-DEFAULT_TASKS = (("pendulum", "swingup"), ("acrobot", "balance"))
-_RUN_FILES = ("config.json", "progress.csv", "agent.npz")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,7 +117,7 @@ def _run_job_files(job: Job, files: dict[str, bytes]) -> dict[str, bytes]:
         for name, content in files.items():
             (folder / name).write_bytes(content)
         run_job(job, folder)
-        return {name: (folder / name).read_bytes() for name in _RUN_FILES}
+        return {name: (folder / name).read_bytes() for name in run.CHECKPOINT_FILES}
 
 
 def _is_finished(job: Job, folder: pathlib.Path) -> bool:
@@ -130,7 +128,7 @@ def _is_finished(job: Job, folder: pathlib.Path) -> bool:
 
 def _write_files(folder: pathlib.Path, files: dict[str, bytes]) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    for name in _RUN_FILES:  # agent.npz last: with it, the run counts as done
+    for name in run.CHECKPOINT_FILES:  # agent.npz last: with it, the run counts as done
         temporary = folder / f".{name}.tmp"
         temporary.write_bytes(files[name])
         os.replace(temporary, folder / name)
@@ -165,7 +163,7 @@ def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
         for job in jobs:
             folder = root / job.name
             files = {p.name: p.read_bytes() for p in folder.glob("*")
-                     if p.name in _RUN_FILES} if folder.is_dir() else {}
+                     if p.name in run.CHECKPOINT_FILES} if folder.is_dir() else {}
             pending[task.remote(job, files)] = job
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
@@ -177,14 +175,6 @@ def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
             ray.shutdown()
 
 
-def prepare_root(root: pathlib.Path) -> None:
-    """Creates the runs folder; an unwritable one raises OSError here, before any run."""
-    root.mkdir(parents=True, exist_ok=True)
-    probe = root / ".write-test"
-    probe.write_text("")
-    probe.unlink()
-
-
 def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers: int = 1,
             address: str | None = None, progress: Callable | None = None) -> None:
     """Runs every unfinished job into `root/NAME`; `progress(job)` after each one finishes."""
@@ -192,7 +182,7 @@ def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     if workers < 1:
         raise ValueError(f"workers must be at least 1; got {workers}")
-    prepare_root(root)
+    run.make_writable_folder(root)  # an unwritable one fails here, before any run
     done = progress or (lambda job: None)
     todo = []
     for job in jobs:
@@ -262,9 +252,13 @@ def groups_of(jobs: list[Job]) -> list[list[Job]]:
     return list(grouped.values())
 
 
-def aggregate(jobs: list[Job], root: pathlib.Path) -> dict:
-    """Per-group statistics and per-run results, from the run folders' progress.csv."""
-    runs = {job.name: run.read_progress(root / job.name / "progress.csv") for job in jobs}
+def read_runs(jobs: list[Job], root: pathlib.Path) -> dict[str, list[dict]]:
+    """Each job's progress rows, read from its run folder's progress.csv, by run name."""
+    return {job.name: run.read_progress(root / job.name / "progress.csv") for job in jobs}
+
+
+def aggregate(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
+    """Per-group statistics and per-run results from the runs' progress rows (`read_runs`)."""
     groups = [summarize_group(group, runs) for group in groups_of(jobs)]
     per_run = [{"name": job.name, "seed": job.seed, "group": index,
                 "episodes_to_success": run.episodes_to_success(runs[job.name]),
@@ -293,7 +287,8 @@ def results_table(groups: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_curves(jobs: list[Job], root: pathlib.Path, out: pathlib.Path) -> list[pathlib.Path]:
+def write_curves(jobs: list[Job], runs: dict[str, list[dict]], out: pathlib.Path
+                 ) -> list[pathlib.Path]:
     """Per task: median and IQR band over seeds of return and success, every group on one plot."""
     from emrl import plots
 
@@ -304,8 +299,7 @@ def write_curves(jobs: list[Job], root: pathlib.Path, out: pathlib.Path) -> list
             first = group[0]
             label = ", ".join([first.actor, first.critic] + [f"{k}={v}"
                                                              for k, v in first.overrides])
-            curves[label] = [run.read_progress(root / job.name / "progress.csv")
-                             for job in group]
+            curves[label] = [runs[job.name] for job in group]
         written.append(plots.seed_curves(curves, out / f"curves-{domain}-{task}.png",
                                          title=f"{domain}.{task}: median and IQR over seeds"))
     return written
@@ -336,9 +330,9 @@ def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathl
 def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos: pathlib.Path,
                  command: str, wall_time: float, figures: bool = True) -> dict:
     """`summary.json`, `report.md`, the learning curves and (with `figures`) the paper's figures."""
-    summary = aggregate(jobs, root)
-    runs = {job.name: run.read_progress(root / job.name / "progress.csv") for job in jobs}
-    curves = write_curves(jobs, root, out)
+    runs = read_runs(jobs, root)
+    summary = aggregate(jobs, runs)
+    curves = write_curves(jobs, runs, out)
     pictures = write_figures(jobs, root, runs, videos) if figures else {}
     summary.update({
         "command": command, "date": datetime.date.today().isoformat(),

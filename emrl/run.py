@@ -28,8 +28,9 @@ PROGRESS_FIELDS = (
     "episode", "train_return", "solved", "success_fraction", "hanging_success",
     "hanging_return", "swingup_time", "eval_mean_return", "critic_units", "actor_units",
     "critic_mc_correlation", "critic_mc_rmse", "actor_weight_ess", "wall_time")
-RUN_FILES = ("config.json", "progress.csv", "agent.npz", "policy.mp4", "strobe.png",
-             "strobe-ghosts.png", "timeseries.png", "learning_curve.png")
+CHECKPOINT_FILES = ("config.json", "progress.csv", "agent.npz")  # a run's state, agent last
+RUN_FILES = CHECKPOINT_FILES + ("policy.mp4", "strobe.png", "strobe-ghosts.png",
+                                "timeseries.png", "learning_curve.png")
 AGENT_FORMAT_VERSION = 1
 AGENT_KIND = "emrl.agent"
 
@@ -215,15 +216,19 @@ def prepare_run_folder(out: pathlib.Path, overwrite: bool = False) -> None:
     """Creates the run folder; refuses one that holds a run unless `overwrite`."""
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out} exists and is not a folder")
-    if out.is_dir() and any((out / name).exists() for name in ("config.json", "progress.csv",
-                                                                "agent.npz")):
+    if out.is_dir() and any((out / name).exists() for name in CHECKPOINT_FILES):
         if not overwrite:
             raise ValueError(f"{out} already holds a run; choose another --out or pass "
                              "--overwrite")
         for name in RUN_FILES:
             (out / name).unlink(missing_ok=True)
-    out.mkdir(parents=True, exist_ok=True)
-    probe = out / ".write-test"
+    make_writable_folder(out)
+
+
+def make_writable_folder(folder: pathlib.Path) -> None:
+    """Creates `folder` (and its parents); raises OSError if a file cannot be written in it."""
+    folder.mkdir(parents=True, exist_ok=True)
+    probe = folder / ".write-test"
     probe.write_text("")
     probe.unlink()
 

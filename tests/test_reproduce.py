@@ -42,7 +42,7 @@ def test_order_statistic_interpolates_and_keeps_never():
 def test_aggregate_gives_medians_iqr_and_solved_counts(tmp_path):
     jobs = (_synthetic(tmp_path, [5, 3, None, 4], actor="softmax")
             + _synthetic(tmp_path, [2, 6, 4], actor="gradient"))
-    summary = reproduce.aggregate(jobs, tmp_path)
+    summary = reproduce.aggregate(jobs, reproduce.read_runs(jobs, tmp_path))
     softmax, gradient = summary["groups"]
     assert softmax["episodes_to_success"] == [5, 3, None, 4]
     assert (softmax["median"], softmax["q1"], softmax["q3"]) == (4.5, 3.75, None)
@@ -56,7 +56,7 @@ def test_aggregate_gives_medians_iqr_and_solved_counts(tmp_path):
 
 def test_representative_is_the_median_seed(tmp_path):
     jobs = _synthetic(tmp_path, [9, 2, None, 5, 3])
-    runs = {job.name: run.read_progress(tmp_path / job.name / "progress.csv") for job in jobs}
+    runs = reproduce.read_runs(jobs, tmp_path)
     assert reproduce.representative(jobs, runs).seed == 3  # ranks 2, 3, [5], 9, never
 
 
