@@ -153,7 +153,6 @@ def score(critic: Critic, tests: TestSet, umax: float) -> dict[str, float]:
             "rmse": float(np.sqrt(np.mean((q - tests.pair_q) ** 2))),
             "slope_sign": float(np.mean(right)),
             "slope_sign_resolved": float(np.mean(right[resolved])) if resolved.any() else 0.0,
-            "resolved_fraction": float(np.mean(resolved)),
             "slope_ratio": float(np.mean(np.abs(difference))
                                  / np.mean(np.abs(tests.slope_difference)))}
 
