@@ -263,7 +263,9 @@ def aggregate(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     per_run = [{"name": job.name, "seed": job.seed, "group": index,
                 "episodes_to_success": run.episodes_to_success(runs[job.name]),
                 "final_success": runs[job.name][-1]["success_fraction"],
-                "final_return": runs[job.name][-1]["eval_mean_return"]}
+                "final_return": runs[job.name][-1]["eval_mean_return"],
+                "final_hanging_return": runs[job.name][-1]["hanging_return"],
+                "final_swingup_time": runs[job.name][-1]["swingup_time"]}
                for index, group in enumerate(groups_of(jobs)) for job in group]
     return {"groups": groups, "runs": per_run}
 
@@ -359,10 +361,13 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
         for name, paths in pictures.items():
             lines.append(f"Run `{name}`:")
             lines += [f"- [{p.name}]({os.path.relpath(p, out)})" for p in paths]
-    lines += ["", "## Runs", "", "| run | episodes to success | final success | final return |",
-              "|---|---|---|---|"]
+    lines += ["", "## Runs", "", "Final = after the last episode; hanging = the deterministic "
+              "actor from hanging still (acrobot: the first evaluation start).", "",
+              "| run | episodes to success | final success | final return | final hanging "
+              "return | final swing-up time (s) |", "|---|---|---|---|---|---|"]
     lines += [f"| {r['name']} | {_cell(r['episodes_to_success'])} | {r['final_success']:.2f} | "
-              f"{r['final_return']:.1f} |" for r in summary["runs"]]
+              f"{r['final_return']:.1f} | {r['final_hanging_return']:.1f} | "
+              f"{r['final_swingup_time']:.2f} |" for r in summary["runs"]]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return summary
 
