@@ -2,6 +2,7 @@
 
     python benchmarks/diagnose_pendulum.py energy RUN_FOLDER
     python benchmarks/diagnose_pendulum.py oracle [--episodes 12] [--seed 0] [--set K=V ...]
+    python benchmarks/diagnose_pendulum.py critic [--episodes 30] [--seed 0] [--set K=V ...]
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
 start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome,
@@ -10,6 +11,11 @@ and the actor's torque at rest hanging.
 `oracle`: the soft-max actor learning as in training, but with the learned critic replaced by
 Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then follow it for
 3 s): separates what the actor can do from what the critic gives it.
+
+`critic`: training as usual; after each episode the deterministic actor is evaluated next to
+two policies read off the learned critic at each step, over the actor's quadrature grid of u:
+greedy (argmax Q) and the soft-max mean (the expectation the actor's target has): if these
+are solved long before the actor, the actor lags; if not, the critic is what is missing.
 """
 
 import argparse
@@ -82,6 +88,34 @@ def oracle(episodes: int, seed: int, overrides: dict) -> None:
               f"{'yes' if result.solved else 'no'}", flush=True)
 
 
+def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
+    cfg = config_lib.with_overrides(config_lib.default_config("pendulum", "swingup"), overrides)
+    rng = np.random.default_rng(seed)
+    env = run.make_env(cfg, int(rng.integers(2**31)))
+    agent = Agent(cfg, env.physics.torque_limit())
+    eval_env = suite.load("pendulum", "swingup")
+    grid = np.linspace(-agent.torque_limit, agent.torque_limit, cfg.quadrature_points)
+
+    def greedy(states):
+        return grid[np.argmax(agent.critic.q_grid(states, grid), axis=1)][:, None]
+
+    def softmax_mean(states):
+        log_pi = agent.critic.q_grid(states, grid) / cfg.temperature
+        pi = np.exp(log_pi - log_pi.max(axis=1, keepdims=True))
+        return (pi @ grid / pi.sum(axis=1))[:, None]
+
+    def cell(result):
+        return (f"{result.success_fraction:.2f} {'H' if result.hanging_success else '-'} "
+                f"{result.swingup_time:4.1f}s")
+
+    print("episode   actor              greedy Q           soft-max mean of Q")
+    for number in range(1, episodes + 1):
+        agent.learn_episode(run.run_episode(env, agent, rng), rng)
+        results = [evaluation.evaluate(eval_env, "pendulum", policy)
+                   for policy in (agent.deterministic_policy, greedy, softmax_mean)]
+        print(f"{number:>7}   " + "   ".join(f"{cell(r):<16}" for r in results), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -91,11 +125,19 @@ def main() -> None:
     oracle_parser.add_argument("--episodes", type=int, default=12)
     oracle_parser.add_argument("--seed", type=int, default=0)
     oracle_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    critic_parser = commands.add_parser("critic")
+    critic_parser.add_argument("--episodes", type=int, default=30)
+    critic_parser.add_argument("--seed", type=int, default=0)
+    critic_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     if args.command == "energy":
         energy(args.run)
+        return
+    overrides = dict(item.split("=", 1) for item in args.set)
+    if args.command == "oracle":
+        oracle(args.episodes, args.seed, overrides)
     else:
-        oracle(args.episodes, args.seed, dict(item.split("=", 1) for item in args.set))
+        critic_policies(args.episodes, args.seed, overrides)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
 """Wall time of one learning episode, split into its parts, next to raw mujoco.mj_step loops.
 
-    python benchmarks/episode_cost.py [--warmup 5] [--episodes 5] [--tasks pendulum/swingup,...]
+    python benchmarks/episode_cost.py [--warmup 30] [--episodes 5] [--tasks pendulum/swingup,...]
 
-Per task, the default learner is trained for `--warmup` episodes (so that its networks have
-their units), then `--episodes` more are timed, split into:
+Per task, the default learner is trained for `--warmup` episodes (30: its networks have their
+units and the critic's 2000-transition buffer is full, as in the rest of a 40-episode run: the
+cost of the replay grows with the buffer), then `--episodes` more are timed, split into:
 - simulation: the dm_control environment's steps inside the episode;
 - actor: acting (sampling u and its log density) plus learning after the episode;
 - critic: on-line learning in the episode plus replay and diagnostics after it;
@@ -99,7 +100,7 @@ def measure(domain: str, task: str, warmup: int, episodes: int) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--warmup", type=int, default=5)
+    parser.add_argument("--warmup", type=int, default=30)
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--tasks", default="pendulum/swingup,acrobot/balance")
     args = parser.parse_args()

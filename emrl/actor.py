@@ -78,7 +78,7 @@ class SoftmaxActor(_NGnetActor):
         for _ in range(cfg.actor_sweeps):
             order = rng.permutation(weights.size)
             self.net.partial_fit(xs[order], us[order], weight=weights[order],  # (22)
-                                 batch_size=cfg.replay_batch)
+                                 batch_size=cfg.actor_batch)
         return {"actor_weight_ess": float(effective)}
 
 
@@ -101,7 +101,7 @@ class GradientActor(_NGnetActor):
         targets = np.clip(targets, -self.torque_limit, self.torque_limit)
         order = rng.permutation(targets.size)
         self.net.partial_fit(self._inputs(states)[order], targets[order, None],
-                             batch_size=self.config.replay_batch)
+                             batch_size=self.config.actor_batch)
         return {"actor_weight_ess": 1.0}
 
 

@@ -63,8 +63,8 @@ class Agent:
         data = episode.arrays()
         self.critic.replay(data, self.actor.deterministic, rng)
         diagnostics = critic_diagnostics(self.critic, data)
-        if self.config.actor_every_step:  # quadrature: no actions or densities needed
-            states = data["step_states"][:-1]
+        if self.config.actor_replay:  # the buffer's states: no actions or densities needed
+            states = self.critic.buffer[-self.config.actor_replay:, :self.critic.state_scale.size]
             diagnostics.update(self.actor.learn(states, None, None, self.critic, rng))
         else:
             diagnostics.update(self.actor.learn(data["states"][:-1], data["actions"],

@@ -3,6 +3,7 @@
 import argparse
 import os
 import pathlib
+import signal
 import sys
 
 _RENDER_POLICIES = ("reference", "zero")
@@ -219,10 +220,15 @@ _COMMANDS = {"tasks": _tasks, "render": _render, "train": _train, "reproduce": _
              "evaluate": _evaluate}
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Runs the `emrl` command line; returns the exit code."""
+    """Runs the `emrl` command line; returns the exit code (130 when interrupted)."""
     args = _parser().parse_args(argv)
     args.argv = argv
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a kill stops workers, as Ctrl-C
     try:
         _COMMANDS[args.command](args)
     except (ValueError, OSError) as error:
@@ -234,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("emrl: interrupted", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     return 0
 
 

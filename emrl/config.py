@@ -17,7 +17,8 @@ class AgentConfig:
     """Constants of the on-line EM actor-critic (Sec. III) for one task; validated.
 
     Sources: [paper] Yoshimoto, Ishii & Sato (2000); [Doya] Doya (2000); [here] chosen in
-    this project, measured by benchmarks/critic_accuracy.py and benchmarks/learning.py.
+    this project, measured by benchmarks/critic_accuracy.py and `emrl reproduce` (tuning seeds
+    0-7; the README reports seeds 10-19).
     Time is in control steps of 0.01 s unless a name says otherwise.
     """
 
@@ -36,14 +37,23 @@ class AgentConfig:
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
     advantage_model: bool = True  # V + model form: Q = R^ + gamma^k V(x^'), see critic.py;
     # slope sign at resolved states 0.9-0.98 against 0.6-0.8 for the A net [here]
+    model_sweeps: int = 3  # passes of the V + model form's model over the buffer; 1 is
+    # 3x cheaper but slower to learn (seeds 0-7: median 17.5 against 13, 7/8 both) [here]
+    model_batch: int = 20  # samples per M-step of those passes (50: 2/4 seeds solved) [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
-    actor_every_step: bool = False  # quadrature fit at every 0.01 s state, not only the
-    # decision states (the paper's X holds every control step) [here]
+    actor_replay: int = 2000  # > 0: the actor's fit is over the last this many decision
+    # states of the critic's buffer (this episode's among them); 0: the episode's [here].
+    # The critic's own greedy policy was solving starts long before an actor fitted to one
+    # episode's 70 states followed it (benchmarks/diagnose_pendulum.py critic). Pendulum,
+    # tuning seeds 0-7, episodes to success median / solved in 40: 0: 28.5, 6/8; 700: 13,
+    # 6/8; 2000: 13, 7/8 (emrl reproduce --seeds 8 --grid actor_replay=0,700,2000)
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
     actor_sweeps: int = 1  # passes of the modified on-line EM over the episode [here]
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
     # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
+    actor_batch: int = 20  # samples per M-step of the actor's fit; 1 = step-wise [paper];
+    # 180 learned slower (seeds 0-7: median 19 against 13) [here]
     initial_exploration: float = 2.5  # std of the first actor's u, torque units [here]
     actor_grid: int = 0  # > 0: the actor starts as this many units per state dimension [here]
     gradient_step: float = 2.0  # previous method: u target = u + step dQ/du [here]
@@ -78,21 +88,27 @@ class AgentConfig:
                              f"bottom, uniform or mixed); got {self.train_init!r}")
         if self.advantage_model and not self.advantage_critic:
             raise ValueError("advantage_model needs advantage_critic (it replaces the A net)")
-        if self.actor_every_step and self.actor_fit != "quadrature":
-            raise ValueError("actor_every_step needs actor_fit quadrature")
+        if self.actor_replay and self.actor == "softmax" and self.actor_fit != "quadrature":
+            raise ValueError("actor_replay needs actor_fit quadrature (the weights (20b) need "
+                             "the behaviour's densities, which the buffer does not keep); "
+                             "set actor_replay=0")
         checks = {
             "gamma": 0 < self.gamma < 1,
             "temperature": self.temperature > 0,
             "hold": isinstance(self.hold, int) and self.hold >= 1,
             "trace_lambda": 0 <= self.trace_lambda <= 1,
             "replay_sweeps": isinstance(self.replay_sweeps, int) and self.replay_sweeps >= 0,
+            "model_sweeps": isinstance(self.model_sweeps, int) and self.model_sweeps >= 0,
+            "model_batch": isinstance(self.model_batch, int) and self.model_batch >= 1,
             "advantage_buffer": isinstance(self.advantage_buffer, int)
             and self.advantage_buffer >= 1,
             "quadrature_points": isinstance(self.quadrature_points, int)
             and self.quadrature_points >= 2,
             "max_log_weight": self.max_log_weight > 0,
+            "actor_replay": isinstance(self.actor_replay, int) and self.actor_replay >= 0,
             "actor_sweeps": isinstance(self.actor_sweeps, int) and self.actor_sweeps >= 1,
             "replay_batch": isinstance(self.replay_batch, int) and self.replay_batch >= 1,
+            "actor_batch": isinstance(self.actor_batch, int) and self.actor_batch >= 1,
             "initial_exploration": self.initial_exploration > 0,
             "actor_grid": isinstance(self.actor_grid, int) and self.actor_grid >= 0,
             "gradient_step": self.gradient_step > 0,
@@ -136,8 +152,9 @@ def _faithful(config: AgentConfig) -> AgentConfig:
     """The paper's critic as written: one-step target (13), on-line only, no hold."""
     return dataclasses.replace(config, critic="faithful", hold=1, trace_lambda=0.0,
                                replay_sweeps=0, online_critic=True, advantage_critic=False,
-                               actor_fit="importance", replay_batch=1, advantage_model=False,
-                               periodic_inputs=False, train_init="default")
+                               actor_fit="importance", replay_batch=1, actor_batch=1,
+                               advantage_model=False, actor_replay=0, periodic_inputs=False,
+                               train_init="default")
 
 
 _TASK_DEFAULTS = {

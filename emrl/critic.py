@@ -60,7 +60,8 @@ class Critic:
             v_config = dataclasses.replace(config.critic_net,
                                            init_width=tuple(float(w) for w in widths[:-1]))
             self.v_net = NGnet(input_dim, 1, v_config)
-        # Decision transitions (x, u, R, gamma^k, x') kept for the advantage net's replay.
+        # The last `advantage_buffer` decision transitions (x, u, R, gamma^k, x') of all
+        # episodes: replayed by the A net or the model; their states are the actor's data.
         self.buffer = np.zeros((0, 2 * state_dim + 3))
 
     # ----------------------------------------------------------------- evaluation
@@ -155,15 +156,21 @@ class Critic:
 
     def replay(self, data: dict[str, np.ndarray], omega: Policy,
                rng: np.random.Generator) -> None:
-        """Between episodes: `replay_sweeps` shuffled passes toward lambda-returns.
+        """Between episodes: the episode joins the buffer, then `replay_sweeps` shuffled passes
+        toward lambda-returns.
 
         Q form: Q over the episode's decision steps. V + A form: V over every control step
         of the episode (lambda per step = trace_lambda^(1/hold)); A over a buffer of the last
         `advantage_buffer` decision transitions of all episodes, toward the one-step
         advantage with the current V (valid whichever policy produced the transition).
+        V + model form: V as in the V + A form; the model makes `model_sweeps` passes over
+        the buffer, in mini-batches of `model_batch`.
         """
         cfg = self.config
         states, next_states = data["states"][:-1], data["states"][1:]
+        transition = np.concatenate([states, data["actions"][:, None], data["rewards"][:, None],
+                                     data["discounts"][:, None], next_states], axis=1)
+        self.buffer = np.concatenate([self.buffer, transition])[-cfg.advantage_buffer:]
         if self.v_net is None:
             for _ in range(cfg.replay_sweeps):
                 bootstrap = self._bootstrap(next_states, omega)
@@ -178,9 +185,6 @@ class Critic:
         step_discount = np.full(fine.shape[0] - 1, cfg.gamma)
         step_discount[-1] *= not data["terminal"]  # nothing follows a fall
         step_lambda = cfg.trace_lambda ** (1.0 / cfg.hold)
-        transition = np.concatenate([states, data["actions"][:, None], data["rewards"][:, None],
-                                     data["discounts"][:, None], next_states], axis=1)
-        self.buffer = np.concatenate([self.buffer, transition])[-cfg.advantage_buffer:]
         s = self.state_scale.size
         b_states, b_actions = self.buffer[:, :s], self.buffer[:, s]
         b_rewards, b_discounts, b_next = self.buffer[:, s + 1], self.buffer[:, s + 2], \
@@ -188,20 +192,23 @@ class Critic:
         inputs = self._inputs(b_states, b_actions)
         outcomes = (self._outcome_targets(b_states, b_next, b_rewards)
                     if self.model_net is not None else None)
-        for _ in range(cfg.replay_sweeps):
-            targets = lambda_returns(data["step_rewards"], self.value(fine[1:]), step_discount,
-                                     step_lambda)
-            order = rng.permutation(targets.size)
-            self.v_net.partial_fit(fine_scaled[order], targets[order, None],
-                                   batch_size=cfg.replay_batch)
-            order = rng.permutation(b_rewards.size)
-            if self.model_net is not None:  # the model: a fixed map, its targets fixed too
+        for sweep in range(max(cfg.replay_sweeps, cfg.model_sweeps)):
+            if sweep < cfg.replay_sweeps:
+                targets = lambda_returns(data["step_rewards"], self.value(fine[1:]),
+                                         step_discount, step_lambda)
+                order = rng.permutation(targets.size)
+                self.v_net.partial_fit(fine_scaled[order], targets[order, None],
+                                       batch_size=cfg.replay_batch)
+            if self.model_net is None and sweep < cfg.replay_sweeps:
+                order = rng.permutation(b_rewards.size)
+                advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
+                self.q_net.partial_fit(inputs[order], advantage[order, None],
+                                       batch_size=cfg.replay_batch)
+            elif self.model_net is not None and sweep < cfg.model_sweeps:
+                # the model: a fixed map, its targets fixed too
+                order = rng.permutation(b_rewards.size)
                 self.model_net.partial_fit(inputs[order], outcomes[order],
-                                           batch_size=cfg.replay_batch)
-                continue
-            advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
-            self.q_net.partial_fit(inputs[order], advantage[order, None],
-                                   batch_size=cfg.replay_batch)
+                                           batch_size=cfg.model_batch)
 
     # ----------------------------------------------------------------- files
     def nets(self) -> dict[str, NGnet]:

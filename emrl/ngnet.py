@@ -15,7 +15,9 @@ Cholesky factor of the normalised matrix A_i = <<x~ x~'>>_i / <<1>>_i + diag(r_i
 top-left Schur complement is the regularised covariance Sigma_i + r_i I, so that
     x~' A_i^{-1} x~ = 1 + (x - mu_i)' (Sigma_i + r_i I)^{-1} (x - mu_i),
     log|A_i| = log|Sigma_i + r_i I|,
-and one factor gives the Mahalanobis distances, the log-determinants (1b) and W~_i (8d).
+and one factor gives the log-determinants (1b), A_i^{-1} = U_i' U_i (U_i = L_i^{-1}) and W~_i
+(8d). The E-step's distances x~' A_i^{-1} x~ of a batch are one matrix product, of the
+flattened x~ x~' (the statistics' own first block) with the flattened A_i^{-1}.
 
 The numerical traps of on-line EM and their guards (see the notes):
 1. first datum: every unit starts from prior pseudo-counts (`prior_samples`), so eta(t) = 1
@@ -163,7 +165,7 @@ class NGnet:
     @property
     def covariances(self) -> np.ndarray:
         """Regularised covariances Sigma_i + r_i I, (M, N, N): inverse of (9)'s block."""
-        inverse = self._prec_chol.transpose(0, 2, 1) @ self._prec_chol  # A^{-1}
+        inverse = self._precision.reshape(-1, self._k, self._k)  # A^{-1}
         return np.linalg.inv(inverse[:, :-1, :-1])
 
     @property
@@ -215,14 +217,17 @@ class NGnet:
         prec_chol = np.linalg.inv(chol)  # U = L^{-1}, A^{-1} = U'U
         log_det = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)  # log|Sigma|
         yx = syx * inv_count[:, None, None]
-        regressor = (yx @ prec_chol.transpose(0, 2, 1)) @ prec_chol  # (8d)
+        precision = prec_chol.transpose(0, 2, 1) @ prec_chol  # A^{-1}
+        regressor = yx @ precision  # (8d)
         explained = (regressor * yx).sum(axis=(1, 2))
         variance = np.maximum((syy * inv_count - explained) / d, cfg.min_variance)  # (8e), trap 3
         # log of the normalising constants of (2) without 1/M: G_i and the output Gaussian.
         log_norm = -0.5 * ((n + d) * _LOG_2PI + log_det + d * np.log(variance))
-        return mean.copy(), prec_chol, regressor, variance, log_det, log_norm
+        return (mean.copy(), prec_chol, precision.reshape(-1, self._k * self._k), regressor,
+                variance, log_det, log_norm)
 
-    _PARAMETERS = ("_mean", "_prec_chol", "_regressor", "_variance", "_log_det", "_log_norm")
+    _PARAMETERS = ("_mean", "_prec_chol", "_precision", "_regressor", "_variance", "_log_det",
+                   "_log_norm")
 
     def _m_step(self, units: np.ndarray | None = None) -> None:
         """Re-solves the parameters of all units, or only of the `units` given (indices)."""
@@ -240,10 +245,14 @@ class NGnet:
         xt[:, :-1] = x
         return xt
 
-    def _mahalanobis(self, xt: np.ndarray) -> np.ndarray:
-        """Squared Mahalanobis distances to each unit, (T, K) -> (T, M): |U_i x~|^2 - 1."""
-        z = xt @ self._prec_chol.transpose(0, 2, 1)  # (M, T, K)
-        return np.maximum((z * z).sum(axis=2) - 1.0, 0.0).T
+    def _mahalanobis(self, xt: np.ndarray, outer: np.ndarray | None = None) -> np.ndarray:
+        """Squared Mahalanobis distances to each unit, (T, K) -> (T, M): x~' A_i^{-1} x~ - 1.
+
+        `outer` (T, K*K), the flattened x~ x~', if already at hand.
+        """
+        if outer is None:
+            outer = (xt[:, :, None] * xt[:, None, :]).reshape(xt.shape[0], -1)
+        return np.maximum(outer @ self._precision.T - 1.0, 0.0)
 
     def _log_gaussians(self, xt: np.ndarray) -> np.ndarray:
         """log G_i(x) (1b) for a batch x~ (T, K) -> (T, M)."""
@@ -256,7 +265,8 @@ class NGnet:
 
     def _unit_outputs(self, xt: np.ndarray) -> np.ndarray:
         """W~_i x~ for a batch (T, K) -> (T, M, D)."""
-        return (xt @ self._regressor.transpose(0, 2, 1)).transpose(1, 0, 2)
+        outputs = xt @ self._regressor.reshape(-1, self._k).T  # one product: (T, M * D)
+        return outputs.reshape(xt.shape[0], self.n_units, self.output_dim)
 
     def _log_output_residual(self, y: np.ndarray, unit_outputs: np.ndarray) -> np.ndarray:
         """-|y - W~_i x~|^2 / (2 sigma_i^2), (T, M)."""
@@ -426,13 +436,12 @@ class NGnet:
         cfg = self.config
         if self.n_units == 0:
             self.add_unit(xt[:-1], y)
-        z = self._prec_chol @ xt  # (M, K)
-        mahalanobis = (z * z).sum(axis=1) - 1.0
+        outer = feature[:self._k * self._k]  # x~ x~', flattened
+        mahalanobis = self._precision @ outer - 1.0
         if (manage_units and self.n_units < cfg.max_units
                 and mahalanobis.min() > cfg.produce_distance**2):  # production
             self.add_unit(xt[:-1], y)
-            z = self._prec_chol @ xt
-            mahalanobis = (z * z).sum(axis=1) - 1.0
+            mahalanobis = self._precision @ outer - 1.0
         # E-step (3) with theta(t-1), in the log domain.
         residual = ((y - self._regressor @ xt) ** 2).sum(axis=1)
         log_joint = self._log_norm - 0.5 * (mahalanobis + residual / self._variance)
@@ -455,30 +464,40 @@ class NGnet:
             if not keep.all():
                 self.remove_units(keep)
 
-    def _produce_for(self, xts: np.ndarray, ys: np.ndarray) -> None:
-        """Production for a mini-batch, in order: a unit for each sample still far from all."""
+    def _produce_for(self, xts: np.ndarray, ys: np.ndarray, outer: np.ndarray,
+                     mahalanobis: np.ndarray) -> bool:
+        """Production for a mini-batch, in order: a unit for each sample still far from all.
+
+        `mahalanobis` (B, M) holds the samples' distances to the units (`outer`, their x~ x~'
+        flattened); a sample found far from them is checked against the units produced before
+        it. True if any was produced.
+        """
         cfg = self.config
-        if self.n_units == 0:
-            self.add_unit(xts[0, :-1], ys[0])
-        z = xts @ self._prec_chol.transpose(0, 2, 1)  # (M, B, K)
-        far = np.nonzero(((z * z).sum(axis=2) - 1.0).min(axis=0) > cfg.produce_distance**2)[0]
+        far = np.nonzero(mahalanobis.min(axis=1) > cfg.produce_distance**2)[0]
+        produced = 0
         for row in far:
             if self.n_units >= cfg.max_units:
                 break
-            z = self._prec_chol @ xts[row]
-            if ((z * z).sum(axis=1) - 1.0).min() > cfg.produce_distance**2:
-                self.add_unit(xts[row, :-1], ys[row])
+            if produced:
+                distances = self._precision[-produced:] @ outer[row] - 1.0
+                if distances.min() <= cfg.produce_distance**2:
+                    continue
+            self.add_unit(xts[row, :-1], ys[row])
+            produced += 1
+        return produced > 0
 
     def _batch_step(self, xts: np.ndarray, ys: np.ndarray, features: np.ndarray,
                     weights: np.ndarray, manage_units: bool) -> None:
         """B on-line EM steps with one E-step at theta(t-1) and one M-step; see partial_fit."""
         cfg = self.config
-        if manage_units:
-            self._produce_for(xts, ys)
-        elif self.n_units == 0:
+        if self.n_units == 0:
             self.add_unit(xts[0, :-1], ys[0])
+        outer = features[:, :self._k * self._k]  # x~ x~', flattened
+        mahalanobis = self._mahalanobis(xts, outer)
+        if manage_units and self._produce_for(xts, ys, outer, mahalanobis):
+            mahalanobis = self._mahalanobis(xts, outer)
         # E-step (3) for the whole batch, in the log domain: (B, M).
-        log_joint = self._log_norm - 0.5 * self._mahalanobis(xts) + self._log_output_residual(
+        log_joint = self._log_norm - 0.5 * mahalanobis + self._log_output_residual(
             ys, self._unit_outputs(xts))
         posterior = np.exp(log_joint - log_joint.max(axis=1, keepdims=True))
         responsibility = (weights / posterior.sum(axis=1))[:, None] * posterior

@@ -15,7 +15,6 @@ as the local backend's for the same seeds.
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import datetime
 import itertools
@@ -134,13 +133,29 @@ def _write_files(folder: pathlib.Path, files: dict[str, bytes]) -> None:
         os.replace(temporary, folder / name)
 
 
+def _run_job_in(item: tuple[Job, pathlib.Path]) -> Job:
+    job, root = item
+    run_job(job, root / job.name)
+    return job
+
+
 def _local(jobs: list[Job], root: pathlib.Path, workers: int, done: Callable) -> None:
-    context = multiprocessing.get_context("spawn")  # a fresh import: MUJOCO_GL set first
-    with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
-        futures = {pool.submit(run_job, job, root / job.name): job for job in jobs}
-        for future in concurrent.futures.as_completed(futures):
-            future.result()
-            done(futures[future])
+    """The jobs on a pool of spawned processes (a fresh import: MUJOCO_GL set first).
+
+    On an error or an interrupt the workers are stopped at once; each run keeps its last
+    finished episode (its checkpoint), and the next reproduce resumes from there.
+    """
+    pool = multiprocessing.get_context("spawn").Pool(workers)
+    try:
+        for job in pool.imap_unordered(_run_job_in, [(job, root) for job in jobs]):
+            done(job)
+    except BaseException:
+        pool.terminate()
+        raise
+    else:
+        pool.close()
+    finally:
+        pool.join()
 
 
 def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,

@@ -1,6 +1,7 @@
 """Acrobot domain: balancing near the upright (Yoshimoto, Ishii & Sato 2000, Sec. IV)."""
 
 import collections
+import functools
 
 import numpy as np
 from dm_control.mujoco import Physics as _MujocoPhysics
@@ -36,13 +37,17 @@ def balance(time_limit: float = _DEFAULT_TIME_LIMIT, random=None, environment_kw
 class Physics(_MujocoPhysics):
     """Physics of the acrobot with named accessors."""
 
+    @functools.cached_property
+    def _joints(self) -> tuple[np.ndarray, np.ndarray]:
+        return common.joint_addresses(self, _JOINTS)
+
     def angles(self) -> np.ndarray:
         """Shoulder angle from the upright and elbow angle, wrapped to [-pi, pi)."""
-        return common.wrap_angle(self.named.data.qpos[list(_JOINTS)])
+        return common.wrap_angle(self.data.qpos[self._joints[0]])
 
     def velocities(self) -> np.ndarray:
         """Joint angular velocities, rad/s."""
-        return self.named.data.qvel[list(_JOINTS)].copy()
+        return self.data.qvel[self._joints[1]]
 
     def torque_limit(self) -> float:
         """The elbow motor's torque limit umax."""

@@ -17,6 +17,13 @@ def wrap_angle(angle):
     return np.mod(np.asarray(angle) + np.pi, 2 * np.pi) - np.pi
 
 
+def joint_addresses(physics, joints) -> tuple[np.ndarray, np.ndarray]:
+    """qpos and qvel addresses of hinge `joints`: looked up once, since named indexing costs
+    about 10 us a call, several times a control step."""
+    ids = [physics.model.name2id(name, "joint") for name in joints]
+    return physics.model.jnt_qposadr[ids].copy(), physics.model.jnt_dofadr[ids].copy()
+
+
 def checked_action(action, size: int) -> np.ndarray:
     """Returns `action` as a float array of shape (size,), or raises ValueError."""
     array = np.asarray(action, dtype=float)

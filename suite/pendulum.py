@@ -1,6 +1,7 @@
 """Pendulum domain: torque-limited swing-up of Yoshimoto, Ishii & Sato (2000), Sec. IV."""
 
 import collections
+import functools
 
 import numpy as np
 from dm_control.mujoco import Physics as _MujocoPhysics
@@ -44,13 +45,18 @@ def swingup(time_limit: float = _DEFAULT_TIME_LIMIT, random=None, environment_kw
 class Physics(_MujocoPhysics):
     """Physics of the pendulum with named accessors."""
 
+    @functools.cached_property
+    def _hinge(self) -> tuple[int, int]:
+        qpos, qvel = common.joint_addresses(self, ["hinge"])
+        return int(qpos[0]), int(qvel[0])
+
     def angle(self) -> float:
         """Angle of the pole from the upright, wrapped to [-pi, pi)."""
-        return float(common.wrap_angle(self.named.data.qpos["hinge"][0]))
+        return float(common.wrap_angle(self.data.qpos[self._hinge[0]]))
 
     def angular_velocity(self) -> float:
         """Angular velocity of the pole, rad/s."""
-        return float(self.named.data.qvel["hinge"][0])
+        return float(self.data.qvel[self._hinge[1]])
 
     def torque_limit(self) -> float:
         """The motor's torque limit umax."""

@@ -107,7 +107,8 @@ def mixture_density(net, x, u):
 
 def test_actor_importance_weights_are_20b():
     config = dataclasses.replace(plain(default_config("pendulum", "swingup")),
-                                 actor_fit="importance", max_log_weight=50.0, actor_grid=0,
+                                 actor_fit="importance", actor_replay=0, max_log_weight=50.0,
+                                 actor_grid=0,
                                  temperature=2.0)
     rng = np.random.default_rng(1)
     critic = trained_critic(config, rng)
@@ -268,3 +269,39 @@ def test_a_fall_ends_the_training_episode_as_terminal():
     critic.v_net.add_unit(np.zeros(critic.features.dim), [5.0], width=10.0)
     values = critic.value(data["step_states"])
     assert values[-1] == 0.0 and np.all(values[:-1] != 0.0)
+
+
+def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_buffer():
+    from emrl.agent import Agent
+
+    config = dataclasses.replace(default_config("pendulum", "swingup"), actor_replay=100,
+                                 actor_batch=45, model_sweeps=2, model_batch=30,
+                                 replay_sweeps=1, quadrature_points=5)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
+    agent = Agent(config, 5.0)
+    rng = np.random.default_rng(0)
+    for _ in range(2):  # 140 decision transitions in the buffer
+        agent.learn_episode(run.run_episode(env, agent, rng), rng)
+    episode = run.run_episode(env, agent, rng)
+    actor_calls, model_calls, batches = [], [], []
+    spy(agent.actor.net, actor_calls)
+    spy(agent.critic.model_net, model_calls)
+    original = agent.critic.model_net.partial_fit
+    agent.critic.model_net.partial_fit = lambda *a, **k: (batches.append(k["batch_size"]),
+                                                          original(*a, **k))[1]
+    agent.learn_episode(episode, rng)
+    assert agent.critic.buffer.shape[0] == 210
+    assert len(model_calls) == 2 and batches == [30, 30]
+    expected = agent.critic._inputs(agent.critic.buffer[:, :2], agent.critic.buffer[:, 2])
+    for inputs, _, _ in model_calls:  # each sweep: the whole buffer, shuffled
+        np.testing.assert_allclose(np.sort(inputs, axis=0), np.sort(expected, axis=0))
+    (inputs, _, weights), = actor_calls
+    last = agent.actor.features(agent.critic.buffer[-100:, :2])
+    assert inputs.shape[0] == 100 * 5
+    np.testing.assert_allclose(np.sort(inputs, axis=0), np.sort(np.repeat(last, 5, 0), axis=0))
+    np.testing.assert_allclose(weights.sum(), 100.0)  # normalised per state
+    with pytest.raises(ValueError, match="actor_replay needs actor_fit quadrature"):
+        dataclasses.replace(config, actor_fit="importance")
+    for key in ("model_sweeps", "model_batch", "actor_batch", "actor_replay"):
+        with pytest.raises(ValueError, match=key):
+            with_overrides(config, {key: "-1"})

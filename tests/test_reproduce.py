@@ -153,3 +153,48 @@ def test_reproduce_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, 
     error = capsys.readouterr().err
     assert message in error and "Traceback" not in error and len(error.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def _descendants(pid: int) -> set[int]:
+    """Process ids below `pid`, from /proc (Linux)."""
+    import pathlib
+    found, todo = set(), [pid]
+    while todo:
+        parent = todo.pop()
+        for children in pathlib.Path(f"/proc/{parent}/task").glob("*/children"):
+            for child in children.read_text().split():
+                found.add(int(child))
+                todo.append(int(child))
+    return found
+
+
+def test_a_killed_reproduce_stops_its_workers_and_resumes(tmp_path):
+    import os
+    import pathlib
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "emrl.cli", "reproduce", "--seeds", "2",
+               "--tasks", "pendulum/swingup", "--actors", "softmax", "--episodes", "60",
+               "--workers", "2", "--no-figures", "--out", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("runs/*/agent.npz")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    workers = _descendants(process.pid)
+    assert workers, "reproduce started no worker processes"
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=60) == 130
+    assert "interrupted" in process.stderr.read().decode()
+    time.sleep(1.0)
+    alive = [pid for pid in workers if pathlib.Path(f"/proc/{pid}").exists()
+             and "Z" not in pathlib.Path(f"/proc/{pid}/stat").read_text().split()[2]]
+    for pid in alive:  # do not leave them behind on a failure
+        os.kill(pid, signal.SIGKILL)
+    assert not alive
+    assert not (out / "report.md").exists()
+    episodes = [len(run.read_progress(p)) for p in out.glob("runs/*/progress.csv")]
+    assert episodes and max(episodes) < 60
