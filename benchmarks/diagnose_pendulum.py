@@ -94,15 +94,14 @@ def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
     env = run.make_env(cfg, int(rng.integers(2**31)))
     agent = Agent(cfg, env.physics.torque_limit())
     eval_env = suite.load("pendulum", "swingup")
-    grid = np.linspace(-agent.torque_limit, agent.torque_limit, cfg.quadrature_points)
 
-    def greedy(states):
-        return grid[np.argmax(agent.critic.q_grid(states, grid), axis=1)][:, None]
+    def greedy(states):  # the largest pi is the largest Q
+        grid, pi = agent.actor.target_policy(states, agent.critic)
+        return grid[np.argmax(pi, axis=1)][:, None]
 
     def softmax_mean(states):
-        log_pi = agent.critic.q_grid(states, grid) / cfg.temperature
-        pi = np.exp(log_pi - log_pi.max(axis=1, keepdims=True))
-        return (pi @ grid / pi.sum(axis=1))[:, None]
+        grid, pi = agent.actor.target_policy(states, agent.critic)
+        return (pi @ grid)[:, None]
 
     def cell(result):
         return (f"{result.success_fraction:.2f} {'H' if result.hanging_success else '-'} "

@@ -49,6 +49,16 @@ class SoftmaxActor(_NGnetActor):
         return (float(np.clip(u, -self.torque_limit, self.torque_limit)),
                 float(self.net.log_conditional(x, [[u]])[0]))
 
+    def target_policy(self, states: np.ndarray, critic: Critic) -> tuple[np.ndarray, ...]:
+        """The soft-max (14) of the critic on the quadrature grid of u: the grid (J,) and
+        pi(u_j|x) normalised per state, (T, J)."""
+        cfg = self.config
+        grid = np.linspace(-self.torque_limit, self.torque_limit, cfg.quadrature_points)
+        log_pi = critic.q_grid(states, grid) / cfg.temperature
+        log_pi -= log_pi.max(axis=1, keepdims=True)
+        pi = np.exp(log_pi)
+        return grid, pi / pi.sum(axis=1, keepdims=True)
+
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
               critic: Critic, rng: np.random.Generator) -> dict[str, float]:
         """Modified on-line EM (22) on the saved trajectory; returns weight diagnostics.
@@ -67,11 +77,8 @@ class SoftmaxActor(_NGnetActor):
             weights *= weights.size / weights.sum()
             xs, us = inputs, np.asarray(actions, dtype=float).reshape(-1, 1)
         else:
-            grid = np.linspace(-self.torque_limit, self.torque_limit, cfg.quadrature_points)
-            log_pi = critic.q_grid(states, grid) / cfg.temperature
-            log_pi -= log_pi.max(axis=1, keepdims=True)
-            pi = np.exp(log_pi)
-            weights = (pi / pi.sum(axis=1, keepdims=True)).reshape(-1)
+            grid, pi = self.target_policy(states, critic)
+            weights = pi.reshape(-1)
             xs = np.repeat(inputs, grid.size, axis=0)
             us = np.tile(grid, inputs.shape[0])[:, None]
         effective = weights.sum() ** 2 / (weights**2).sum() / weights.size

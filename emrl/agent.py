@@ -64,7 +64,7 @@ class Agent:
         self.critic.replay(data, self.actor.deterministic, rng)
         diagnostics = critic_diagnostics(self.critic, data)
         if self.config.actor_replay:  # the buffer's states: no actions or densities needed
-            states = self.critic.buffer[-self.config.actor_replay:, :self.critic.state_scale.size]
+            states = self.critic.buffer_states(self.config.actor_replay)
             diagnostics.update(self.actor.learn(states, None, None, self.critic, rng))
         else:
             diagnostics.update(self.actor.learn(data["states"][:-1], data["actions"],

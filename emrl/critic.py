@@ -108,6 +108,10 @@ class Critic:
         return np.concatenate([change / self.state_scale,
                                np.reshape(rewards, (-1, 1)) / self.config.hold], axis=1)
 
+    def buffer_states(self, last: int) -> np.ndarray:
+        """The states x of the buffer's last `last` decision transitions, (<= last, S)."""
+        return self.buffer[-last:, :self.state_scale.size]
+
     def q_grid(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Q at every pair of states (T, S) and action values (J,) -> (T, J)."""
         states = np.atleast_2d(states)
@@ -199,16 +203,16 @@ class Critic:
                 order = rng.permutation(targets.size)
                 self.v_net.partial_fit(fine_scaled[order], targets[order, None],
                                        batch_size=cfg.replay_batch)
-            if self.model_net is None and sweep < cfg.replay_sweeps:
+            if self.model_net is not None:  # the model: a fixed map, its targets fixed too
+                if sweep < cfg.model_sweeps:
+                    order = rng.permutation(b_rewards.size)
+                    self.model_net.partial_fit(inputs[order], outcomes[order],
+                                               batch_size=cfg.model_batch)
+            elif sweep < cfg.replay_sweeps:
                 order = rng.permutation(b_rewards.size)
                 advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
                 self.q_net.partial_fit(inputs[order], advantage[order, None],
                                        batch_size=cfg.replay_batch)
-            elif self.model_net is not None and sweep < cfg.model_sweeps:
-                # the model: a fixed map, its targets fixed too
-                order = rng.permutation(b_rewards.size)
-                self.model_net.partial_fit(inputs[order], outcomes[order],
-                                           batch_size=cfg.model_batch)
 
     # ----------------------------------------------------------------- files
     def nets(self) -> dict[str, NGnet]:

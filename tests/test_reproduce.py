@@ -2,6 +2,12 @@
 
 import json
 import math
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -157,7 +163,6 @@ def test_reproduce_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, 
 
 def _descendants(pid: int) -> set[int]:
     """Process ids below `pid`, from /proc (Linux)."""
-    import pathlib
     found, todo = set(), [pid]
     while todo:
         parent = todo.pop()
@@ -168,14 +173,18 @@ def _descendants(pid: int) -> set[int]:
     return found
 
 
-def test_a_killed_reproduce_stops_its_workers_and_resumes(tmp_path):
-    import os
-    import pathlib
-    import signal
-    import subprocess
-    import sys
-    import time
+def _is_live_worker(pid: int) -> bool:
+    """Whether `pid` is still a running (not zombie) multiprocessing worker: a pid reused by
+    another process since is not one."""
+    try:
+        state = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        command = pathlib.Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
+    return state != "Z" and b"multiprocessing" in command
 
+
+def test_a_killed_reproduce_stops_its_workers(tmp_path):
     out = tmp_path / "out"
     command = [sys.executable, "-m", "emrl.cli", "reproduce", "--seeds", "2",
                "--tasks", "pendulum/swingup", "--actors", "softmax", "--episodes", "60",
@@ -190,8 +199,7 @@ def test_a_killed_reproduce_stops_its_workers_and_resumes(tmp_path):
     assert process.wait(timeout=60) == 130
     assert "interrupted" in process.stderr.read().decode()
     time.sleep(1.0)
-    alive = [pid for pid in workers if pathlib.Path(f"/proc/{pid}").exists()
-             and "Z" not in pathlib.Path(f"/proc/{pid}/stat").read_text().split()[2]]
+    alive = [pid for pid in workers if _is_live_worker(pid)]
     for pid in alive:  # do not leave them behind on a failure
         os.kill(pid, signal.SIGKILL)
     assert not alive
