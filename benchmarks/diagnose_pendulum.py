@@ -3,6 +3,8 @@
     python benchmarks/diagnose_pendulum.py energy RUN_FOLDER
     python benchmarks/diagnose_pendulum.py oracle [--episodes 12] [--seed 0] [--set K=V ...]
     python benchmarks/diagnose_pendulum.py critic [--episodes 30] [--seed 0] [--set K=V ...]
+    python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER
+    python benchmarks/diagnose_pendulum.py fit RUN_FOLDER [--iterations 5]
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
 start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome,
@@ -16,15 +18,29 @@ Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then 
 two policies read off the learned critic at each step, over the actor's quadrature grid of u:
 greedy (argmax Q) and the soft-max mean (the expectation the actor's target has): if these
 are solved long before the actor, the actor lags; if not, the critic is what is missing.
+
+`milestones`: for each pendulum soft-max run of an `emrl reproduce` folder, the first episode
+after which >= 90% of the 30 starts succeed, the first after which hanging still succeeds,
+and the first after which both do (episodes to success): which condition comes last.
+
+`fit`: how closely the saved actor's deterministic output follows its own target, the
+soft-max mean of the critic over the quadrature grid, at the critic's buffer states (the
+states it is fitted at): RMSE, the least-squares slope of output on target (1 = full
+amplitude), and the actor's exploration (the mean of sigma_i weighted by P(i|x)); beside it,
+the same network started afresh and fitted to the target means by `--iterations` batch EM
+iterations: what the network could represent.
 """
 
 import argparse
+import csv
+import pathlib
 
 import numpy as np
 
 import suite
 from emrl import config as config_lib
 from emrl import evaluation, run
+from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from suite import rollout
 
@@ -115,6 +131,46 @@ def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
         print(f"{number:>7}   " + "   ".join(f"{cell(r):<16}" for r in results), flush=True)
 
 
+def milestones(folder: str) -> None:
+    runs = sorted(pathlib.Path(folder).glob("runs/pendulum-swingup-softmax-*"))
+    if not runs:
+        raise SystemExit(f"no pendulum soft-max runs under {folder}/runs")
+    print(f"{'run':<60} {'set >= 90%':>10} {'hanging':>8} {'solved':>7}")
+    for path in runs:
+        with open(path / "progress.csv", newline="") as file:
+            rows = list(csv.DictReader(file))
+
+        def first(test):
+            return next((row["episode"] for row in rows if test(row)), "never")
+
+        print(f"{path.name:<60} "
+              f"{first(lambda r: float(r['success_fraction']) >= 0.9):>10} "
+              f"{first(lambda r: r['hanging_success'] == '1'):>8} "
+              f"{first(lambda r: r['solved'] == '1'):>7}")
+
+
+def fit(folder: str, iterations: int) -> None:
+    agent = run.load_agent(folder).agent
+    if not isinstance(agent.actor, SoftmaxActor):
+        raise SystemExit("fit needs a soft-max actor")
+    states = agent.critic.buffer_states(agent.config.actor_replay or agent.critic.buffer.shape[0])
+    grid, pi = agent.actor.target_policy(states, agent.critic)
+    target = pi @ grid
+
+    def report(name, actor):
+        output = actor.deterministic(states)
+        gates = np.exp(actor.net.log_unit_weights(actor.features(states)))
+        exploration = (gates * np.sqrt(actor.net.variances)).sum(axis=1).mean()
+        print(f"{name:<34} RMSE {np.sqrt(np.mean((output - target) ** 2)):5.2f}  slope "
+              f"{output @ target / (target @ target):5.2f}  exploration std {exploration:5.2f}")
+
+    print(f"{states.shape[0]} buffer states; target mean |u| {np.abs(target).mean():.2f} N m")
+    report("actor as learned (on-line EM)", agent.actor)
+    fresh = SoftmaxActor(agent.config, agent.torque_limit)
+    fresh.net.fit(fresh.features(states), target[:, None], n_iter=iterations)
+    report(f"fresh, {iterations} batch EM iterations", fresh)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -128,9 +184,20 @@ def main() -> None:
     critic_parser.add_argument("--episodes", type=int, default=30)
     critic_parser.add_argument("--seed", type=int, default=0)
     critic_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    milestones_parser = commands.add_parser("milestones")
+    milestones_parser.add_argument("folder")
+    fit_parser = commands.add_parser("fit")
+    fit_parser.add_argument("run")
+    fit_parser.add_argument("--iterations", type=int, default=5)
     args = parser.parse_args()
     if args.command == "energy":
         energy(args.run)
+        return
+    if args.command == "milestones":
+        milestones(args.folder)
+        return
+    if args.command == "fit":
+        fit(args.run, args.iterations)
         return
     overrides = dict(item.split("=", 1) for item in args.set)
     if args.command == "oracle":

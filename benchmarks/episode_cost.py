@@ -1,10 +1,12 @@
 """Wall time of one learning episode, split into its parts, next to raw mujoco.mj_step loops.
 
     python benchmarks/episode_cost.py [--warmup 30] [--episodes 5] [--tasks pendulum/swingup,...]
+                                      [--set KEY=VALUE ...]
 
-Per task, the default learner is trained for `--warmup` episodes (30: its networks have their
-units and the critic's 2000-transition buffer is full, as in the rest of a 40-episode run: the
-cost of the replay grows with the buffer), then `--episodes` more are timed, split into:
+Per task, the default learner (with the `--set` overrides, as in `emrl train`) is trained for
+`--warmup` episodes (30: its networks have their units and the critic's 2000-transition buffer
+is full, as in the rest of a 40-episode run: the cost of the replay grows with the buffer),
+then `--episodes` more are timed, split into:
 - simulation: the dm_control environment's steps inside the episode;
 - actor: acting (sampling u and its log density) plus learning after the episode;
 - critic: on-line learning in the episode plus replay and diagnostics after it;
@@ -23,7 +25,7 @@ import suite
 from emrl import agent as agent_module
 from emrl import evaluation, run
 from emrl.agent import Agent, critic_diagnostics
-from emrl.config import default_config
+from emrl.config import default_config, with_overrides
 from suite import rollout
 
 
@@ -57,8 +59,9 @@ def raw_step_seconds(env, steps: int) -> float:
     return best
 
 
-def measure(domain: str, task: str, warmup: int, episodes: int) -> dict:
-    config = default_config(domain, task)
+def measure(domain: str, task: str, warmup: int, episodes: int,
+            overrides: dict[str, str]) -> dict:
+    config = with_overrides(default_config(domain, task), overrides)
     rng = np.random.default_rng(0)
     env = run.make_env(config, 0)
     eval_env = suite.load(domain, task)
@@ -103,10 +106,18 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=30)
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--tasks", default="pendulum/swingup,acrobot/balance")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config value (repeatable)")
     args = parser.parse_args()
+    overrides = dict(item.split("=", 1) for item in args.set if "=" in item)
+    if len(overrides) != len(args.set):
+        parser.error("--set takes KEY=VALUE")
     for item in args.tasks.split(","):
         domain, task = item.split("/")
-        result = measure(domain, task, args.warmup, args.episodes)
+        try:
+            result = measure(domain, task, args.warmup, args.episodes, overrides)
+        except ValueError as error:
+            parser.error(str(error))
         raw, medians = result["raw"], result["medians"]
         print(f"{domain}.{task}: {result['control_steps']} control steps "
               f"({result['physics_steps']} mj_steps) a 7/10 s episode; units critic/actor "

@@ -65,6 +65,9 @@ class Agent:
         diagnostics = critic_diagnostics(self.critic, data)
         if self.config.actor_replay:  # the buffer's states: no actions or densities needed
             states = self.critic.buffer_states(self.config.actor_replay)
+            if 0 < self.config.actor_states < states.shape[0]:
+                states = states[rng.choice(states.shape[0], self.config.actor_states,
+                                           replace=False)]
             diagnostics.update(self.actor.learn(states, None, None, self.critic, rng))
         else:
             diagnostics.update(self.actor.learn(data["states"][:-1], data["actions"],

@@ -48,6 +48,10 @@ class AgentConfig:
     # episode's 70 states followed it (benchmarks/diagnose_pendulum.py critic). Pendulum,
     # tuning seeds 0-7, episodes to success median / solved in 40: 0: 28.5, 6/8; 700: 13,
     # 6/8; 2000: 13, 7/8 (emrl reproduce --seeds 8 --grid actor_replay=0,700,2000)
+    actor_states: int = 0  # > 0: the actor's fit is over this many of those states, drawn
+    # at random each episode; 0: all. 700 halves the actor's cost and learns a little slower
+    # (episodes to success, median / solved in 40: tuning seeds 0-7: 13.5, 6/8 against 12.5,
+    # 8/8; tuning seeds 20-27: 16, 7/8 against 16.5, 8/8) [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
     actor_sweeps: int = 1  # passes of the modified on-line EM over the episode [here]
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
@@ -106,6 +110,7 @@ class AgentConfig:
             and self.quadrature_points >= 2,
             "max_log_weight": self.max_log_weight > 0,
             "actor_replay": isinstance(self.actor_replay, int) and self.actor_replay >= 0,
+            "actor_states": isinstance(self.actor_states, int) and self.actor_states >= 0,
             "actor_sweeps": isinstance(self.actor_sweeps, int) and self.actor_sweeps >= 1,
             "replay_batch": isinstance(self.replay_batch, int) and self.replay_batch >= 1,
             "actor_batch": isinstance(self.actor_batch, int) and self.actor_batch >= 1,

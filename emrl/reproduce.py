@@ -26,6 +26,8 @@ import pathlib
 import platform
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable
 
 import numpy as np
@@ -143,19 +145,32 @@ def _local(jobs: list[Job], root: pathlib.Path, workers: int, done: Callable) ->
     """The jobs on a pool of spawned processes (a fresh import: MUJOCO_GL set first).
 
     On an error or an interrupt the workers are stopped at once; each run keeps its last
-    finished episode (its checkpoint), and the next reproduce resumes from there.
+    finished episode (its checkpoint), and the next reproduce resumes from there. A worker
+    killed from outside (the out-of-memory killer, say) is an error, not a wait for ever.
     """
-    pool = multiprocessing.get_context("spawn").Pool(workers)
+    others = set(multiprocessing.active_children())
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
     try:
-        for job in pool.imap_unordered(_run_job_in, [(job, root) for job in jobs]):
-            done(job)
+        futures = [pool.submit(_run_job_in, (job, root)) for job in jobs]
+        for future in as_completed(futures):
+            done(future.result())
+    except BrokenProcessPool:
+        _stop(pool, others)
+        raise RuntimeError("a worker process died (killed from outside, out of memory?); "
+                           "finished episodes are kept: run the same command to resume") \
+            from None
     except BaseException:
-        pool.terminate()
+        _stop(pool, others)
         raise
     else:
-        pool.close()
-    finally:
-        pool.join()
+        pool.shutdown()
+
+
+def _stop(pool: ProcessPoolExecutor, others: set) -> None:
+    """Kills the pool's workers now (the children started since `others`), then lets go."""
+    for child in set(multiprocessing.active_children()) - others:
+        child.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,

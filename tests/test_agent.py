@@ -302,6 +302,27 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     np.testing.assert_allclose(weights.sum(), 100.0)  # normalised per state
     with pytest.raises(ValueError, match="actor_replay needs actor_fit quadrature"):
         dataclasses.replace(config, actor_fit="importance")
-    for key in ("model_sweeps", "model_batch", "actor_batch", "actor_replay"):
+    for key in ("model_sweeps", "model_batch", "actor_batch", "actor_replay", "actor_states"):
         with pytest.raises(ValueError, match=key):
             with_overrides(config, {key: "-1"})
+
+
+def test_actor_states_draws_that_many_distinct_buffer_states():
+    from emrl.agent import Agent
+
+    config = dataclasses.replace(default_config("pendulum", "swingup"), actor_replay=100,
+                                 actor_states=30, replay_sweeps=1, model_sweeps=1,
+                                 quadrature_points=5)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
+    agent = Agent(config, 5.0)
+    rng = np.random.default_rng(0)
+    agent.learn_episode(run.run_episode(env, agent, rng), rng)
+    episode = run.run_episode(env, agent, rng)
+    calls = []
+    spy(agent.actor.net, calls)
+    agent.learn_episode(episode, rng)
+    (inputs, _, _), = calls
+    states = np.unique(inputs, axis=0)
+    last = agent.actor.features(agent.critic.buffer[-100:, :2])
+    assert inputs.shape[0] == 30 * 5 and states.shape[0] == 30
+    assert all(np.isclose(last, row).all(axis=1).any() for row in states)

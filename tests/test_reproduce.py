@@ -161,6 +161,32 @@ def test_reproduce_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, 
     assert not out.exists()
 
 
+def test_a_worker_killed_from_outside_is_an_error_not_a_hang(tmp_path):
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "emrl.cli", "reproduce", "--seeds", "2",
+               "--tasks", "pendulum/swingup", "--actors", "softmax", "--episodes", "60",
+               "--workers", "2", "--no-figures", "--out", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("runs/*/agent.npz")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    workers = [pid for pid in _descendants(process.pid) if _is_live_worker(pid, b"spawn_main")]
+    assert workers, "reproduce started no worker processes"
+    os.kill(workers[0], signal.SIGKILL)  # as the out-of-memory killer would
+    try:
+        code = process.wait(timeout=60)
+    finally:
+        process.kill()
+    error = process.stderr.read().decode()
+    assert code == 1 and "worker process died" in error and "Traceback" not in error
+    time.sleep(1.0)
+    alive = [pid for pid in workers if _is_live_worker(pid)]
+    for pid in alive:
+        os.kill(pid, signal.SIGKILL)
+    assert not alive
+    assert not (out / "report.md").exists()
+
+
 def _descendants(pid: int) -> set[int]:
     """Process ids below `pid`, from /proc (Linux)."""
     found, todo = set(), [pid]
@@ -173,15 +199,15 @@ def _descendants(pid: int) -> set[int]:
     return found
 
 
-def _is_live_worker(pid: int) -> bool:
-    """Whether `pid` is still a running (not zombie) multiprocessing worker: a pid reused by
-    another process since is not one."""
+def _is_live_worker(pid: int, kind: bytes = b"multiprocessing") -> bool:
+    """Whether `pid` is still a running (not zombie) multiprocessing process whose command
+    line holds `kind` (b"spawn_main": a pool worker): a pid reused since is not one."""
     try:
         state = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
         command = pathlib.Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
         return False
-    return state != "Z" and b"multiprocessing" in command
+    return state != "Z" and kind in command
 
 
 def test_a_killed_reproduce_stops_its_workers(tmp_path):
