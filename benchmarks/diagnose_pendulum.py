@@ -2,6 +2,7 @@
 
     python benchmarks/diagnose_pendulum.py energy RUN_FOLDER
     python benchmarks/diagnose_pendulum.py oracle [--episodes 12] [--seed 0] [--set K=V ...]
+                                          [--task acrobot/balance]
     python benchmarks/diagnose_pendulum.py critic [--episodes 30] [--seed 0] [--set K=V ...]
     python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER
     python benchmarks/diagnose_pendulum.py fit RUN_FOLDER [--iterations 5]
@@ -12,7 +13,8 @@ and the actor's torque at rest hanging.
 
 `oracle`: the soft-max actor learning as in training, but with the learned critic replaced by
 Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then follow it for
-3 s): separates what the actor can do from what the critic gives it.
+3 s): separates what the actor can do from what the critic gives it. `--task
+acrobot/balance` does the same on the acrobot.
 
 `critic`: training as usual; after each episode the deterministic actor is evaluated next to
 two policies read off the learned critic at each step, over the actor's quadrature grid of u:
@@ -71,6 +73,7 @@ class OracleCritic:
 
     def q_grid(self, states: np.ndarray, grid: np.ndarray) -> np.ndarray:
         n, j, hold = states.shape[0], grid.size, self.agent.config.hold
+        nq = states.shape[1] // 2
         first = np.tile(grid, n)[:, None]
         clock = {"step": 0}
 
@@ -80,28 +83,31 @@ class OracleCritic:
                 return first
             return self.agent.deterministic_policy(observations)
 
-        out = rollout.batch_rollout(self.env, policy, np.repeat(states[:, :1], j, axis=0),
-                                    np.repeat(states[:, 1:], j, axis=0), _HORIZON)
+        out = rollout.batch_rollout(self.env, policy, np.repeat(states[:, :nq], j, axis=0),
+                                    np.repeat(states[:, nq:], j, axis=0), _HORIZON)
         discounts = self.agent.config.gamma ** np.arange(_HORIZON)
         return (out["rewards"] @ discounts).reshape(n, j)
 
 
-def oracle(episodes: int, seed: int, overrides: dict) -> None:
-    cfg = config_lib.with_overrides(config_lib.default_config("pendulum", "swingup"),
+def oracle(episodes: int, seed: int, overrides: dict, task: str) -> None:
+    domain, task_name = task.split("/")
+    cfg = config_lib.with_overrides(config_lib.default_config(domain, task_name),
                                     {"online_critic": "false", **overrides})
     rng = np.random.default_rng(seed)
     env = run.make_env(cfg, int(rng.integers(2**31)))
     agent = Agent(cfg, env.physics.torque_limit())
-    eval_env = suite.load("pendulum", "swingup")
+    eval_env = suite.load(domain, task_name)
     critic = OracleCritic(agent, eval_env)
     for number in range(1, episodes + 1):
         data = run.run_episode(env, agent, rng).arrays()
         agent.actor.learn(data["states"][:-1], data["actions"], data["log_densities"], critic,
                           rng)
-        result = evaluation.evaluate(eval_env, "pendulum", agent.deterministic_policy)
-        print(f"episode {number:>3}: success {result.success_fraction:.2f}, hanging "
-              f"{'yes' if result.hanging_success else 'no'}, solved "
-              f"{'yes' if result.solved else 'no'}", flush=True)
+        result = evaluation.evaluate(eval_env, domain, agent.deterministic_policy)
+        hanging = (f", hanging {'yes' if result.hanging_success else 'no'}"
+                   if domain == "pendulum" else "")
+        print(f"episode {number:>3}: success {result.success_fraction:.2f}{hanging}, solved "
+              f"{'yes' if result.solved else 'no'}, evaluation return "
+              f"{result.mean_return:.0f}", flush=True)
 
 
 def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
@@ -180,6 +186,8 @@ def main() -> None:
     oracle_parser.add_argument("--episodes", type=int, default=12)
     oracle_parser.add_argument("--seed", type=int, default=0)
     oracle_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    oracle_parser.add_argument("--task", default="pendulum/swingup",
+                               choices=("pendulum/swingup", "acrobot/balance"))
     critic_parser = commands.add_parser("critic")
     critic_parser.add_argument("--episodes", type=int, default=30)
     critic_parser.add_argument("--seed", type=int, default=0)
@@ -201,7 +209,7 @@ def main() -> None:
         return
     overrides = dict(item.split("=", 1) for item in args.set)
     if args.command == "oracle":
-        oracle(args.episodes, args.seed, overrides)
+        oracle(args.episodes, args.seed, overrides, args.task)
     else:
         critic_policies(args.episodes, args.seed, overrides)
 
