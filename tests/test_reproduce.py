@@ -163,13 +163,7 @@ def test_reproduce_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, 
 
 def test_a_worker_killed_from_outside_is_an_error_not_a_hang(tmp_path):
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "emrl.cli", "reproduce", "--seeds", "2",
-               "--tasks", "pendulum/swingup", "--actors", "softmax", "--episodes", "60",
-               "--workers", "2", "--no-figures", "--out", str(out)]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
-    while not list(out.glob("runs/*/agent.npz")) and time.monotonic() < deadline:
-        time.sleep(0.2)
+    process = _reproduce_past_its_first_checkpoint(out)
     workers = [pid for pid in _descendants(process.pid) if _is_live_worker(pid, b"spawn_main")]
     assert workers, "reproduce started no worker processes"
     os.kill(workers[0], signal.SIGKILL)  # as the out-of-memory killer would
@@ -179,12 +173,30 @@ def test_a_worker_killed_from_outside_is_an_error_not_a_hang(tmp_path):
         process.kill()
     error = process.stderr.read().decode()
     assert code == 1 and "worker process died" in error and "Traceback" not in error
+    assert not _still_alive(workers)
+    assert not (out / "report.md").exists()
+
+
+def _reproduce_past_its_first_checkpoint(out: pathlib.Path) -> subprocess.Popen:
+    """A 2-worker pendulum `emrl reproduce` into `out`, once a run has saved an episode."""
+    command = [sys.executable, "-m", "emrl.cli", "reproduce", "--seeds", "2",
+               "--tasks", "pendulum/swingup", "--actors", "softmax", "--episodes", "60",
+               "--workers", "2", "--no-figures", "--out", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("runs/*/agent.npz")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return process
+
+
+def _still_alive(workers) -> list[int]:
+    """The `workers` still running a second after their parent ended; SIGKILLed, so that a
+    failing test does not leave them behind."""
     time.sleep(1.0)
     alive = [pid for pid in workers if _is_live_worker(pid)]
     for pid in alive:
         os.kill(pid, signal.SIGKILL)
-    assert not alive
-    assert not (out / "report.md").exists()
+    return alive
 
 
 def _descendants(pid: int) -> set[int]:
@@ -212,23 +224,13 @@ def _is_live_worker(pid: int, kind: bytes = b"multiprocessing") -> bool:
 
 def test_a_killed_reproduce_stops_its_workers(tmp_path):
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "emrl.cli", "reproduce", "--seeds", "2",
-               "--tasks", "pendulum/swingup", "--actors", "softmax", "--episodes", "60",
-               "--workers", "2", "--no-figures", "--out", str(out)]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
-    while not list(out.glob("runs/*/agent.npz")) and time.monotonic() < deadline:
-        time.sleep(0.2)
+    process = _reproduce_past_its_first_checkpoint(out)
     workers = _descendants(process.pid)
     assert workers, "reproduce started no worker processes"
     process.send_signal(signal.SIGTERM)
     assert process.wait(timeout=60) == 130
     assert "interrupted" in process.stderr.read().decode()
-    time.sleep(1.0)
-    alive = [pid for pid in workers if _is_live_worker(pid)]
-    for pid in alive:  # do not leave them behind on a failure
-        os.kill(pid, signal.SIGKILL)
-    assert not alive
+    assert not _still_alive(workers)
     assert not (out / "report.md").exists()
     episodes = [len(run.read_progress(p)) for p in out.glob("runs/*/progress.csv")]
     assert episodes and max(episodes) < 60
