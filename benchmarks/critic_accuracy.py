@@ -14,6 +14,7 @@ import argparse
 import numpy as np
 
 from emrl import critic_benchmark as cb
+from emrl.config import parse_overrides
 
 
 def main() -> None:
@@ -32,7 +33,7 @@ def main() -> None:
     print(f"{'variant':<26} {'ep':>3} {'corr':>6} {'rmse':>6} {'sign':>6} {'resolved':>8} "
           f"{'|dQ/du| ratio':>13}")
     for name in args.variants.split(","):
-        extra = dict(item.split("=", 1) for item in args.set)
+        extra = parse_overrides(args.set)
         config = cb.variant_config({**cb.VARIANTS[name], **extra})
         if config.hold not in tests_by_hold:
             tests_by_hold[config.hold] = cb.make_test_set(config, 40, 40, seed=1000)

@@ -207,7 +207,7 @@ def main() -> None:
     if args.command == "fit":
         fit(args.run, args.iterations)
         return
-    overrides = dict(item.split("=", 1) for item in args.set)
+    overrides = config_lib.parse_overrides(args.set)
     if args.command == "oracle":
         oracle(args.episodes, args.seed, overrides, args.task)
     else:

@@ -25,7 +25,7 @@ import suite
 from emrl import agent as agent_module
 from emrl import evaluation, run
 from emrl.agent import Agent, critic_diagnostics
-from emrl.config import default_config, with_overrides
+from emrl.config import default_config, parse_overrides, with_overrides
 from suite import rollout
 
 
@@ -109,9 +109,10 @@ def main() -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config value (repeatable)")
     args = parser.parse_args()
-    overrides = dict(item.split("=", 1) for item in args.set if "=" in item)
-    if len(overrides) != len(args.set):
-        parser.error("--set takes KEY=VALUE")
+    try:
+        overrides = parse_overrides(args.set)
+    except ValueError as error:
+        parser.error(str(error))
     for item in args.tasks.split(","):
         domain, task = item.split("/")
         try:

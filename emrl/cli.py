@@ -113,16 +113,6 @@ def _render(args) -> None:
         print(path)
 
 
-def _overrides(items: list[str]) -> dict[str, str]:
-    overrides = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"--set takes KEY=VALUE, got {item!r}")
-        overrides[key] = value
-    return overrides
-
-
 def _train(args) -> None:
     from emrl import config, run
 
@@ -131,7 +121,7 @@ def _train(args) -> None:
     if not args.resume:
         resolved = config.with_overrides(
             config.default_config(args.domain, args.task, actor=args.actor, critic=args.critic),
-            _overrides(args.set))
+            config.parse_overrides(args.set))
         run.prepare_run_folder(args.out, overwrite=args.overwrite)
     from tqdm import tqdm
 
@@ -194,7 +184,7 @@ def _reproduce(args) -> None:
         _task_list(args.tasks), _choices(args.actors, config.ACTORS, "actor"),
         _choices(args.critics, config.CRITICS, "critic"),
         range(args.first_seed, args.first_seed + args.seeds), args.episodes,
-        fixed=_overrides(args.set), grid=_grid(args.grid))
+        fixed=config.parse_overrides(args.set), grid=_grid(args.grid))
     run.make_writable_folder(args.out / "runs")
     from tqdm import tqdm
 

@@ -206,6 +206,17 @@ def _parse_value(text: str, current):
     return text
 
 
+def parse_overrides(items: list[str]) -> dict[str, str]:
+    """`KEY=VALUE` strings (the command lines' `--set`) as a dict; a malformed one raises."""
+    overrides = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set takes KEY=VALUE, got {item!r}")
+        overrides[key] = value
+    return overrides
+
+
 def with_overrides(config: AgentConfig, overrides: dict[str, str]) -> AgentConfig:
     """Applies `key=value` overrides; `critic_net.ridge` reaches into the nested configs."""
     values = config.to_dict()
