@@ -12,7 +12,8 @@ then `--episodes` more are timed, split into:
 - critic: on-line learning in the episode plus replay and diagnostics after it;
 - evaluation: the deterministic actor's rollouts after the episode (not learning data).
 Beside them, in the same run: a raw `mujoco.mj_step` loop over as many physics steps as the
-episode has, and the ratios. One core; medians over the timed episodes.
+episode has, and the ratios. One core (NumPy's BLAS held to one thread, as in each worker of
+`emrl reproduce`); medians over the timed episodes.
 """
 
 import argparse
@@ -20,6 +21,7 @@ import time
 
 import mujoco
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 import suite
 from emrl import agent as agent_module
@@ -116,7 +118,8 @@ def main() -> None:
     for item in args.tasks.split(","):
         domain, task = item.split("/")
         try:
-            result = measure(domain, task, args.warmup, args.episodes, overrides)
+            with threadpool_limits(1):
+                result = measure(domain, task, args.warmup, args.episodes, overrides)
         except ValueError as error:
             parser.error(str(error))
         raw, medians = result["raw"], result["medians"]

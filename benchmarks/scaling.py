@@ -1,10 +1,14 @@
 """Speed-up of `emrl reproduce` with more workers: the same runs on 1 worker, then on K.
 
-    python benchmarks/scaling.py [--seeds 10] [--episodes 10] [--workers 2] [--backend local]
+    python benchmarks/scaling.py [--seeds 10] [--episodes 10] [--workers 2] [--repeats 2]
+                                 [--backend local]
 
 Each measurement trains the same seeds (pendulum swing-up, soft-max actor, the default
-critic) into a fresh temporary folder; the speed-up is the ratio of the two wall times,
-measured in one run. The per-run results are checked to be identical between the two.
+critic) into a fresh temporary folder. The two measurements alternate, `--repeats` times
+each, in the order 1, K, K, 1, 1, K, ... so that a machine slowing down or speeding up
+steadily during the run (this one is shared) weighs on both alike; the speed-up is the
+ratio of the summed wall times, each pair's ratio printed too. The per-run results of
+every measurement are checked to be identical.
 """
 
 import argparse
@@ -31,18 +35,30 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--backend", default="local", choices=reproduce.BACKENDS)
     args = parser.parse_args()
+    if args.repeats < 1 or args.workers < 2 or args.seeds < 1 or args.episodes < 1:
+        parser.error("--repeats, --seeds and --episodes must be >= 1, --workers >= 2")
     jobs = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"],
                                range(args.seeds), args.episodes)
+    seconds = {1: [], args.workers: []}
+    per_run = []
     with tempfile.TemporaryDirectory() as temporary:
-        one = timed(jobs, pathlib.Path(temporary) / "one", 1, args.backend)
-        many = timed(jobs, pathlib.Path(temporary) / "many", args.workers, args.backend)
-        same = results(jobs, pathlib.Path(temporary) / "one") == results(
-            jobs, pathlib.Path(temporary) / "many")
-    print(f"{len(jobs)} runs of {args.episodes} episodes, {args.backend} backend: "
-          f"1 worker {one:.1f} s, {args.workers} workers {many:.1f} s, speed-up "
-          f"{one / many:.2f}x; identical results: {same}")
+        for repeat in range(args.repeats):
+            order = (1, args.workers) if repeat % 2 == 0 else (args.workers, 1)
+            for workers in order:
+                root = pathlib.Path(temporary) / f"{repeat}-{workers}"
+                seconds[workers].append(timed(jobs, root, workers, args.backend))
+                per_run.append(results(jobs, root))
+                print(f"  repeat {repeat + 1}: {workers} worker(s) {seconds[workers][-1]:.1f} s",
+                      flush=True)
+    one, many = sum(seconds[1]), sum(seconds[args.workers])
+    pairs = ", ".join(f"{a / b:.2f}x" for a, b in zip(seconds[1], seconds[args.workers]))
+    same = all(result == per_run[0] for result in per_run)
+    print(f"{len(jobs)} runs of {args.episodes} episodes, {args.backend} backend, "
+          f"{args.repeats} repeats: 1 worker {one:.1f} s, {args.workers} workers {many:.1f} s, "
+          f"speed-up {one / many:.2f}x (per repeat {pairs}); identical results: {same}")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,11 @@ imports MuJoCo); "ray", the same function as Ray tasks, on a local Ray started h
 cluster at `address`. A Ray task trains in a temporary folder on its node and returns the run's
 files, which are written here: no shared filesystem is needed, and the results are the same
 as the local backend's for the same seeds.
+
+Each worker (local process or Ray task) keeps NumPy's BLAS to one thread: a worker is one
+core's share. Left to itself, OpenBLAS spreads the large matrix products of a run over both
+cores of this machine, and two workers then fight over them (measured by
+benchmarks/scaling.py; the results are the same either way).
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from emrl import config as config_lib
 from emrl import run
@@ -112,7 +118,7 @@ def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
 
 def _run_job_files(job: Job, files: dict[str, bytes]) -> dict[str, bytes]:
     """A Ray task: the run in a temporary folder (started from `files`), returned as files."""
-    with tempfile.TemporaryDirectory(prefix="emrl-") as temporary:
+    with tempfile.TemporaryDirectory(prefix="emrl-") as temporary, threadpool_limits(1):
         folder = pathlib.Path(temporary) / job.name
         folder.mkdir()
         for name, content in files.items():
@@ -137,7 +143,8 @@ def _write_files(folder: pathlib.Path, files: dict[str, bytes]) -> None:
 
 def _run_job_in(item: tuple[Job, pathlib.Path]) -> Job:
     job, root = item
-    run_job(job, root / job.name)
+    with threadpool_limits(1):  # one core per worker (see the module doc)
+        run_job(job, root / job.name)
     return job
 
 

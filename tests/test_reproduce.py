@@ -109,6 +109,25 @@ def test_run_job_refuses_a_folder_of_another_config(tmp_path):
         reproduce.run_job(job, folder)
 
 
+def test_each_worker_runs_with_one_blas_thread(tmp_path, monkeypatch):
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    seen = []
+
+    def record(job, folder):
+        seen.append([pool["num_threads"] for pool in threadpoolctl.threadpool_info()
+                     if pool["user_api"] == "blas"])
+        pathlib.Path(folder).mkdir(parents=True, exist_ok=True)
+        for name in run.CHECKPOINT_FILES:
+            (pathlib.Path(folder) / name).write_bytes(b"")
+
+    monkeypatch.setattr(reproduce, "run_job", record)
+    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1)
+    with threadpoolctl.threadpool_limits(2):  # as if the machine had more cores
+        reproduce._run_job_in((job, tmp_path))  # a local worker
+        reproduce._run_job_files(job, {})  # a Ray task
+    assert len(seen) == 2 and all(threads and set(threads) == {1} for threads in seen)
+
+
 def _progress_without_time(root, job, folder=None):
     folder = folder or root / job.name
     return [{k: v for k, v in row.items() if k != "wall_time"}
