@@ -1,0 +1,154 @@
+"""Can the critic's V NGnet hold the acrobot's value well enough to balance? Lookahead tests.
+
+    python benchmarks/diagnose_acrobot.py [--episodes 40] [--noise 4] [--starts 10] [--seed 0]
+                                          [--sweeps 10] [--set KEY=VALUE ...]
+
+Data: the LQR plus N(0, noise^2) N m held for `hold` steps (as the learner acts), from the
+task's starts, 3 s each; its decision states, and the value V_LQR(x) of each by Monte Carlo
+(the LQR from x for 5 s, discount gamma per step). The critic's V NGnet (the default config's
+network and inputs) is fitted to those values by `--sweeps` shuffled passes of its on-line EM,
+as in replay (`--set critic_net.init_width=0.1`, say, changes that network), then refined by
+20 batch EM iterations, and each is compared with them on states it did not see. Then
+policies are rolled out for 5 s from the first `--starts` evaluation starts (balanced: both
+links within 0.2 rad of the upright for the last 2 s), each greedy over the actor's
+quadrature grid of u with the true dynamics of a held action,
+u = argmax_u R(x, u) + gamma^hold V(x'(x, u)):
+- V = V_LQR by Monte Carlo at x' (what a perfect critic of the LQR would give);
+- V = the NGnet fitted on-line, and the same refined by batch EM.
+If the first balances and the NGnets do not, the critic's form of V, not its data, is what
+stops the learner. The LQR itself, held like the learner, is the reference.
+"""
+
+import argparse
+
+import numpy as np
+
+import suite
+from emrl import config as config_lib
+from emrl import evaluation
+from emrl.ngnet import NGnet
+from emrl.features import StateFeatures
+from suite import rollout
+from suite.common import wrap_angle
+from suite.controllers import AcrobotLQR
+
+_DATA_STEPS = 300  # 3 s episodes of the behaviour
+_VALUE_STEPS = 500  # 5 s Monte-Carlo horizon of V_LQR
+_TEST_STEPS = 500  # 5 s test rollouts
+
+
+def held(policy, hold: int):
+    """A batch policy that decides every `hold` calls and repeats its action in between."""
+    memory = {"calls": 0, "action": None}
+
+    def act(observations):
+        if memory["calls"] % hold == 0:
+            memory["action"] = policy(observations)
+        memory["calls"] += 1
+        return memory["action"]
+    return act
+
+
+def split(observations):
+    half = observations.shape[1] // 2
+    return observations[:, :half], observations[:, half:]
+
+
+def lqr_value(env, lqr, observations, gamma):
+    """V_LQR of observation vectors (B, 4) by a 5 s rollout of the LQR, (B,)."""
+    qpos, qvel = split(observations)
+    out = rollout.batch_rollout(env, lqr.batch, qpos, qvel, _VALUE_STEPS)
+    return out["rewards"] @ gamma ** np.arange(_VALUE_STEPS)
+
+
+def lookahead(env, value, grid, hold, gamma):
+    """The greedy policy in R(x, u) + gamma^hold value(x') with the true held dynamics."""
+    def policy(observations):
+        batch, points = observations.shape[0], grid.size
+        qpos, qvel = split(np.repeat(observations, points, axis=0))
+        actions = np.tile(grid, batch)[:, None]
+        out = rollout.batch_rollout(env, lambda _: actions, qpos, qvel, hold)
+        reward = out["rewards"] @ gamma ** np.arange(hold)
+        following = rollout.observation_vector(wrap_angle(out["qpos"][:, -1]),
+                                               out["qvel"][:, -1])
+        q = (reward + gamma**hold * value(following)).reshape(batch, points)
+        return grid[np.argmax(q, axis=1)][:, None]
+    return policy
+
+
+def balanced(env, policy, starts: int) -> int:
+    qpos, qvel = evaluation.initial_states(env, "acrobot")
+    out = rollout.batch_rollout(env, policy, qpos[:starts], qvel[:starts], _TEST_STEPS)
+    final = int(round(evaluation.FINAL_SECONDS / env.control_timestep()))
+    return int(evaluation.rollout_success("acrobot", out["qpos"], out["qvel"], final).sum())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--noise", type=float, default=4.0)
+    parser.add_argument("--starts", type=int, default=10)
+    parser.add_argument("--sweeps", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args()
+    try:
+        cfg = config_lib.with_overrides(config_lib.default_config("acrobot", "balance"),
+                                        config_lib.parse_overrides(args.set))
+    except ValueError as error:
+        parser.error(str(error))
+    rng = np.random.default_rng(args.seed)
+    env = suite.load("acrobot", "balance")
+    lqr, umax, gamma, hold = AcrobotLQR(env), env.physics.torque_limit(), cfg.gamma, cfg.hold
+
+    def behaviour(observations):
+        noise = args.noise * rng.standard_normal((observations.shape[0], 1))
+        return lqr.batch(observations) + noise
+
+    angle = env.task.initial_angle
+    qpos0 = rng.uniform(-angle, angle, (args.episodes, 2))
+    out = rollout.batch_rollout(env, held(behaviour, hold), qpos0, np.zeros_like(qpos0),
+                                _DATA_STEPS)
+    states = rollout.observation_vector(wrap_angle(out["qpos"][:, :-1:hold]),
+                                        out["qvel"][:, :-1:hold]).reshape(-1, 4)
+    values = lqr_value(env, lqr, states, gamma)
+    order = rng.permutation(states.shape[0])
+    test, train = order[:states.shape[0] // 5], order[states.shape[0] // 5:]
+    print(f"{states.shape[0]} decision states of the LQR + N(0, {args.noise:g}^2) held "
+          f"{hold} steps; V_LQR from {values.min():.1f} to {values.max():.1f}")
+
+    features = StateFeatures(cfg.state_scale, cfg.periodic_inputs)
+    widths = np.broadcast_to(np.asarray(cfg.critic_net.init_width, float),
+                             (features.dim + 1,))[:-1]
+    net = NGnet(features.dim, 1, config_lib.dataclasses.replace(
+        cfg.critic_net, init_width=tuple(float(w) for w in widths)))
+    inputs = features(states)
+    for _ in range(args.sweeps):
+        rows = train[rng.permutation(train.size)]
+        net.partial_fit(inputs[rows], values[rows, None], batch_size=cfg.replay_batch)
+    refined = NGnet.from_state_dict(net.state_dict()).fit(inputs[train], values[train, None],
+                                                          n_iter=20)
+    for name, candidate in (("on-line EM", net), ("refined by batch EM", refined)):
+        fitted = candidate.predict(inputs[test])[:, 0]
+        error = fitted - values[test]
+        print(f"V NGnet, {name}: {candidate.n_units} units; on {test.size} unseen states RMSE "
+              f"{np.sqrt(np.mean(error ** 2)):.2f}, correlation "
+              f"{np.corrcoef(fitted, values[test])[0, 1]:.3f}")
+
+    grid = np.linspace(-umax, umax, cfg.quadrature_points)
+    policies = {
+        "LQR, held": held(lqr.batch, hold),
+        "lookahead on V_LQR (Monte Carlo)": held(lookahead(
+            env, lambda x: lqr_value(env, lqr, x, gamma), grid, hold, gamma), hold),
+        "lookahead on the V NGnet (on-line)": held(lookahead(
+            env, lambda x: net.predict(features(x))[:, 0], grid, hold, gamma), hold),
+        "lookahead on the V NGnet (refined)": held(lookahead(
+            env, lambda x: refined.predict(features(x))[:, 0], grid, hold, gamma), hold),
+    }
+    for name, policy in policies.items():
+        print(f"{name:<34} balanced {balanced(env, policy, args.starts)} / {args.starts}",
+              flush=True)
+
+
+if __name__ == "__main__":
+    main()
