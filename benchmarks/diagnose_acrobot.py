@@ -1,7 +1,7 @@
 """Can the critic's V NGnet hold the acrobot's value well enough to balance? Lookahead tests.
 
     python benchmarks/diagnose_acrobot.py [--episodes 40] [--noise 4] [--starts 10] [--seed 0]
-                                          [--sweeps 10] [--set KEY=VALUE ...]
+                                          [--sweeps 10] [--depth 1] [--set KEY=VALUE ...]
 
 Data: the LQR plus N(0, noise^2) N m held for `hold` steps (as the learner acts), from the
 task's starts, 3 s each; its decision states, and the value V_LQR(x) of each by Monte Carlo
@@ -12,9 +12,12 @@ as in replay (`--set critic_net.init_width=0.1`, say, changes that network), the
 policies are rolled out for 5 s from the first `--starts` evaluation starts (balanced: both
 links within 0.2 rad of the upright for the last 2 s), each greedy over the actor's
 quadrature grid of u with the true dynamics of a held action,
-u = argmax_u R(x, u) + gamma^hold V(x'(x, u)):
+u = argmax_u R(x, u) + gamma^hold V(x'(x, u)) (with `--depth H` > 1: after u, the LQR for
+H - 1 more holds, then V: the lookahead's outcomes spread further apart before V is read):
 - V = V_LQR by Monte Carlo at x' (what a perfect critic of the LQR would give);
-- V = the NGnet fitted on-line, and the same refined by batch EM.
+- V = the NGnet fitted on-line, and the same refined by batch EM;
+- V = a quadratic in the state fitted by least squares to the same values (a form that the
+  LQR's own value, c - x'Px near the upright, has).
 If the first balances and the NGnets do not, the critic's form of V, not its data, is what
 stops the learner. The LQR itself, held like the learner, is the reference.
 """
@@ -61,17 +64,25 @@ def lqr_value(env, lqr, observations, gamma):
     return out["rewards"] @ gamma ** np.arange(_VALUE_STEPS)
 
 
-def lookahead(env, value, grid, hold, gamma):
-    """The greedy policy in R(x, u) + gamma^hold value(x') with the true held dynamics."""
+def lookahead(env, value, grid, hold, gamma, lqr, depth):
+    """The greedy policy in R(x, u) + gamma^hold value(x') with the true held dynamics; with
+    `depth` > 1 the LQR acts for the holds after u before `value` is read."""
     def policy(observations):
         batch, points = observations.shape[0], grid.size
         qpos, qvel = split(np.repeat(observations, points, axis=0))
         actions = np.tile(grid, batch)[:, None]
-        out = rollout.batch_rollout(env, lambda _: actions, qpos, qvel, hold)
-        reward = out["rewards"] @ gamma ** np.arange(hold)
+        decisions = iter([actions] + [None] * (depth - 1))
+
+        def first_u_then_lqr(x):
+            chosen = next(decisions)
+            return lqr.batch(x) if chosen is None else chosen
+
+        steps = hold * depth
+        out = rollout.batch_rollout(env, held(first_u_then_lqr, hold), qpos, qvel, steps)
+        reward = out["rewards"] @ gamma ** np.arange(steps)
         following = rollout.observation_vector(wrap_angle(out["qpos"][:, -1]),
                                                out["qvel"][:, -1])
-        q = (reward + gamma**hold * value(following)).reshape(batch, points)
+        q = (reward + gamma**steps * value(following)).reshape(batch, points)
         return grid[np.argmax(q, axis=1)][:, None]
     return policy
 
@@ -90,6 +101,7 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=10)
     parser.add_argument("--sweeps", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--depth", type=int, default=1)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     try:
@@ -135,16 +147,29 @@ def main() -> None:
               f"{np.sqrt(np.mean(error ** 2)):.2f}, correlation "
               f"{np.corrcoef(fitted, values[test])[0, 1]:.3f}")
 
+    def quadratic_features(observations):
+        rows, columns = np.triu_indices(observations.shape[1])
+        products = observations[:, rows] * observations[:, columns]
+        return np.concatenate([np.ones((observations.shape[0], 1)), observations, products], 1)
+
+    coefficients = np.linalg.lstsq(quadratic_features(states[train]), values[train],
+                                   rcond=None)[0]
+    fitted = quadratic_features(states[test]) @ coefficients
+    print(f"quadratic V: on {test.size} unseen states RMSE "
+          f"{np.sqrt(np.mean((fitted - values[test]) ** 2)):.2f}, correlation "
+          f"{np.corrcoef(fitted, values[test])[0, 1]:.3f}")
+
     grid = np.linspace(-umax, umax, cfg.quadrature_points)
-    policies = {
-        "LQR, held": held(lqr.batch, hold),
-        "lookahead on V_LQR (Monte Carlo)": held(lookahead(
-            env, lambda x: lqr_value(env, lqr, x, gamma), grid, hold, gamma), hold),
-        "lookahead on the V NGnet (on-line)": held(lookahead(
-            env, lambda x: net.predict(features(x))[:, 0], grid, hold, gamma), hold),
-        "lookahead on the V NGnet (refined)": held(lookahead(
-            env, lambda x: refined.predict(features(x))[:, 0], grid, hold, gamma), hold),
+    values_by_name = {
+        "V_LQR (Monte Carlo)": lambda x: lqr_value(env, lqr, x, gamma),
+        "the V NGnet (on-line)": lambda x: net.predict(features(x))[:, 0],
+        "the V NGnet (refined)": lambda x: refined.predict(features(x))[:, 0],
+        "the quadratic V": lambda x: quadratic_features(x) @ coefficients,
     }
+    policies = {"LQR, held": held(lqr.batch, hold)}
+    for name, value in values_by_name.items():
+        policies[f"lookahead on {name}"] = held(
+            lookahead(env, value, grid, hold, gamma, lqr, args.depth), hold)
     for name, policy in policies.items():
         print(f"{name:<34} balanced {balanced(env, policy, args.starts)} / {args.starts}",
               flush=True)

@@ -45,6 +45,7 @@ class Agent:
         self.torque_limit = float(torque_limit)
         self.critic = Critic(config, torque_limit)
         self.actor = make_actor(config, torque_limit)
+        self.critic.policy = self.actor.deterministic  # Omega, in the model's lookahead
 
     def act(self, state: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
         """A stochastic action and its log density under the current actor (III-D 1-1)."""

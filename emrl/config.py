@@ -39,6 +39,11 @@ class AgentConfig:
     # slope sign at resolved states 0.9-0.98 against 0.6-0.8 for the A net [here]
     model_sweeps: int = 3  # passes of the V + model form's model over the buffer; 1 is
     # 3x cheaper but slower to learn (seeds 0-7: median 17.5 against 13, 7/8 both) [here]
+    model_depth: int = 1  # holds of the V + model form's lookahead in Q: u, then the actor
+    # for model_depth - 1 more holds on the model, then V (model-based value expansion,
+    # Feinberg et al. 2018): the outcomes of different u spread further apart before V's
+    # error is met (benchmarks/diagnose_acrobot.py --depth). 3 on the acrobot: nothing
+    # balanced on seeds 0-1 in 15 episodes (README), so 1 stays the default [here]
     model_batch: int = 20  # samples per M-step of those passes (50: 2/4 seeds solved) [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
@@ -92,6 +97,8 @@ class AgentConfig:
                              f"bottom, uniform or mixed); got {self.train_init!r}")
         if self.advantage_model and not self.advantage_critic:
             raise ValueError("advantage_model needs advantage_critic (it replaces the A net)")
+        if self.model_depth > 1 and not self.advantage_model:
+            raise ValueError("model_depth > 1 needs advantage_model (it looks ahead on the model)")
         if self.actor_replay and self.actor == "softmax" and self.actor_fit != "quadrature":
             raise ValueError("actor_replay needs actor_fit quadrature (the weights (20b) need "
                              "the behaviour's densities, which the buffer does not keep); "
@@ -104,6 +111,7 @@ class AgentConfig:
             "replay_sweeps": isinstance(self.replay_sweeps, int) and self.replay_sweeps >= 0,
             "model_sweeps": isinstance(self.model_sweeps, int) and self.model_sweeps >= 0,
             "model_batch": isinstance(self.model_batch, int) and self.model_batch >= 1,
+            "model_depth": isinstance(self.model_depth, int) and self.model_depth >= 1,
             "advantage_buffer": isinstance(self.advantage_buffer, int)
             and self.advantage_buffer >= 1,
             "quadrature_points": isinstance(self.quadrature_points, int)

@@ -60,6 +60,7 @@ class Critic:
             v_config = dataclasses.replace(config.critic_net,
                                            init_width=tuple(float(w) for w in widths[:-1]))
             self.v_net = NGnet(input_dim, 1, v_config)
+        self.policy: Policy | None = None  # Omega, for the model's lookahead (model_depth)
         # The last `advantage_buffer` decision transitions (x, u, R, gamma^k, x') of all
         # episodes: replayed by the A net or the model; their states are the actor's data.
         self.buffer = np.zeros((0, 2 * state_dim + 3))
@@ -84,10 +85,25 @@ class Critic:
     def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Q(x, u) for a batch of states (T, S) and actions (T,) or (T, 1) -> (T,)."""
         if self.model_net is not None:
-            reward, next_states = self.predict_outcome(states, actions)
-            return reward + self.config.gamma ** self.config.hold * self.value(next_states)
+            return self._model_lookahead(states, actions)
         q = self._predict(self.q_net, self._inputs(states, actions))
         return q if self.v_net is None else q + self.value(states)
+
+    def _model_lookahead(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Q of the V + model form: R^ + gamma^k V(x^'); with `model_depth` H > 1, the actor
+        Omega (`policy`) acts on the model for H - 1 more holds before V is read (model-based
+        value expansion, Feinberg et al. 2018); a fall ends the lookahead (V = 0 beyond)."""
+        depth, step_discount = self.config.model_depth, self.config.gamma ** self.config.hold
+        if depth > 1 and self.policy is None:
+            raise ValueError("model_depth > 1 needs the critic's policy (set by the Agent)")
+        total, following = self.predict_outcome(states, actions)
+        discount, alive = step_discount, 1.0
+        for _ in range(depth - 1):
+            alive = alive * ~fallen(following, self.config)
+            reward, following = self.predict_outcome(following, self.policy(following))
+            total = total + discount * alive * reward
+            discount *= step_discount
+        return total + discount * alive * self.value(following)
 
     def predict_outcome(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, ...]:
         """The model's discounted reward R (T,) and next state x' (T, S) of holding u from x."""

@@ -230,6 +230,31 @@ def test_model_critic_learns_the_held_action_outcome_and_q_is_r_plus_v():
     np.testing.assert_allclose(q, reward + config.gamma**config.hold * critic.value(predicted))
 
 
+def test_model_depth_looks_ahead_with_the_actor_on_the_model_then_reads_v():
+    config = dataclasses.replace(default_config("pendulum", "swingup"), model_depth=3)
+    critic = Critic(config, 5.0)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(1)})
+    rng = np.random.default_rng(1)
+    for _ in range(2):
+        critic.replay(run.run_episode(env, _RandomActor(config, rng), rng).arrays(),
+                      lambda s: np.zeros(len(s)), rng)
+    states, actions = critic.buffer[:50, :2], rng.uniform(-5, 5, 50)
+    with pytest.raises(ValueError, match="needs the critic's policy"):
+        critic.q(states, actions)
+    critic.policy = lambda x: 2.0 * np.sin(x[:, 0])  # an Omega of the state
+    discount = config.gamma ** config.hold
+    expected, following = critic.predict_outcome(states, actions)
+    for depth in (1, 2):
+        reward, following = critic.predict_outcome(following, 2.0 * np.sin(following[:, 0]))
+        expected = expected + discount**depth * reward
+    expected = expected + discount**3 * critic.value(following)
+    np.testing.assert_allclose(critic.q(states, actions), expected)
+    with pytest.raises(ValueError, match="model_depth"):
+        dataclasses.replace(config, model_depth=0)
+    with pytest.raises(ValueError, match="needs advantage_model"):
+        dataclasses.replace(config, advantage_model=False)
+
+
 class _RandomActor:
     """Uniform random torques, held: what run_episode needs of an agent."""
 
