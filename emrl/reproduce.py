@@ -13,9 +13,9 @@ files, which are written here: no shared filesystem is needed, and the results a
 as the local backend's for the same seeds.
 
 Each worker (local process or Ray task) keeps NumPy's BLAS to one thread: a worker is one
-core's share. Left to itself, OpenBLAS spreads the large matrix products of a run over both
-cores of this machine, and two workers then fight over them (measured by
-benchmarks/scaling.py; the results are the same either way).
+core's share. Left to itself, OpenBLAS spreads a run's large matrix products over every core,
+so K workers on K cores would start K threads each (on a 2-core machine the difference is
+within the noise of benchmarks/scaling.py; the results are the same either way).
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
     config = job.config()
     if (folder / "config.json").exists():
         saved = json.loads((folder / "config.json").read_text())
-        if saved["config"] != config.to_dict() or saved["seed"] != job.seed:
+        if _saved_config(saved) != config.to_dict() or saved["seed"] != job.seed:
             raise ValueError(f"{folder} holds a run of another config or seed; remove it or "
                              f"use another --out")
         if (folder / "agent.npz").exists():
@@ -114,6 +114,15 @@ def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
     run.prepare_run_folder(folder, overwrite=True)
     run.train(config, job.seed, job.episodes, folder, media=False)
     return folder
+
+
+def _saved_config(saved: dict) -> dict | None:
+    """A run folder's config with the options added since it was written at their defaults
+    (each new option's default is the behaviour before it); None if it cannot be read."""
+    try:
+        return config_lib.AgentConfig.from_dict(saved["config"]).to_dict()
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def _run_job_files(job: Job, files: dict[str, bytes]) -> dict[str, bytes]:

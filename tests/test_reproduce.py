@@ -109,6 +109,18 @@ def test_run_job_refuses_a_folder_of_another_config(tmp_path):
         reproduce.run_job(job, folder)
 
 
+def test_a_run_written_before_an_option_existed_is_resumed_not_refused(tmp_path):
+    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 2)
+    folder = tmp_path / job.name
+    run.prepare_run_folder(folder)
+    run.train(job.config(), job.seed, 1, folder, media=False)
+    saved = json.loads((folder / "config.json").read_text())
+    del saved["config"]["model_depth"]  # as an older emrl wrote it
+    (folder / "config.json").write_text(json.dumps(saved))
+    reproduce.run_job(job, folder)
+    assert len(run.read_progress(folder / "progress.csv")) == 2
+
+
 def test_each_worker_runs_with_one_blas_thread(tmp_path, monkeypatch):
     threadpoolctl = pytest.importorskip("threadpoolctl")
     seen = []
