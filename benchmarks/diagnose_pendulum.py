@@ -4,7 +4,7 @@
     python benchmarks/diagnose_pendulum.py oracle [--episodes 12] [--seed 0] [--set K=V ...]
                                           [--task acrobot/balance]
     python benchmarks/diagnose_pendulum.py critic [--episodes 30] [--seed 0] [--set K=V ...]
-    python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER
+    python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER [REPRODUCE_FOLDER ...]
     python benchmarks/diagnose_pendulum.py fit RUN_FOLDER [--iterations 5]
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
@@ -23,7 +23,9 @@ are solved long before the actor, the actor lags; if not, the critic is what is 
 
 `milestones`: for each pendulum soft-max run of an `emrl reproduce` folder, the first episode
 after which >= 90% of the 30 starts succeed, the first after which hanging still succeeds,
-and the first after which both do (episodes to success): which condition comes last.
+and the first after which both do (episodes to success): which condition comes last; then,
+over all the runs of the folders given, the median and quartiles of episodes to success as
+`emrl reproduce` computes them, and how many were solved.
 
 `fit`: how closely the saved actor's deterministic output follows its own target, the
 soft-max mean of the critic over the quadrature grid, at the critic's buffer states (the
@@ -35,13 +37,14 @@ iterations: what the network could represent.
 
 import argparse
 import csv
+import math
 import pathlib
 
 import numpy as np
 
 import suite
 from emrl import config as config_lib
-from emrl import evaluation, run
+from emrl import evaluation, reproduce, run
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from suite import rollout
@@ -137,11 +140,13 @@ def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
         print(f"{number:>7}   " + "   ".join(f"{cell(r):<16}" for r in results), flush=True)
 
 
-def milestones(folder: str) -> None:
-    runs = sorted(pathlib.Path(folder).glob("runs/pendulum-swingup-softmax-*"))
+def milestones(folders: list[str]) -> None:
+    runs = [path for folder in folders
+            for path in sorted(pathlib.Path(folder).glob("runs/pendulum-swingup-softmax-*"))]
     if not runs:
-        raise SystemExit(f"no pendulum soft-max runs under {folder}/runs")
+        raise SystemExit(f"no pendulum soft-max runs under {', '.join(folders)} (runs/...)")
     print(f"{'run':<60} {'set >= 90%':>10} {'hanging':>8} {'solved':>7}")
+    solved_at = []
     for path in runs:
         with open(path / "progress.csv", newline="") as file:
             rows = list(csv.DictReader(file))
@@ -149,10 +154,14 @@ def milestones(folder: str) -> None:
         def first(test):
             return next((row["episode"] for row in rows if test(row)), "never")
 
+        solved = first(lambda r: r["solved"] == "1")
+        solved_at.append(math.inf if solved == "never" else int(solved))
         print(f"{path.name:<60} "
               f"{first(lambda r: float(r['success_fraction']) >= 0.9):>10} "
-              f"{first(lambda r: r['hanging_success'] == '1'):>8} "
-              f"{first(lambda r: r['solved'] == '1'):>7}")
+              f"{first(lambda r: r['hanging_success'] == '1'):>8} {solved:>7}")
+    quartiles = [reproduce.order_statistic(solved_at, q) for q in (0.25, 0.5, 0.75)]
+    print(f"{len(runs)} runs: episodes to success median {quartiles[1]:g} (IQR {quartiles[0]:g}-"
+          f"{quartiles[2]:g}), solved {sum(math.isfinite(e) for e in solved_at)} / {len(runs)}")
 
 
 def fit(folder: str, iterations: int) -> None:
@@ -193,7 +202,7 @@ def main() -> None:
     critic_parser.add_argument("--seed", type=int, default=0)
     critic_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     milestones_parser = commands.add_parser("milestones")
-    milestones_parser.add_argument("folder")
+    milestones_parser.add_argument("folders", nargs="+")
     fit_parser = commands.add_parser("fit")
     fit_parser.add_argument("run")
     fit_parser.add_argument("--iterations", type=int, default=5)
@@ -202,7 +211,7 @@ def main() -> None:
         energy(args.run)
         return
     if args.command == "milestones":
-        milestones(args.folder)
+        milestones(args.folders)
         return
     if args.command == "fit":
         fit(args.run, args.iterations)
