@@ -54,6 +54,7 @@ class BehaviourLearner:
         self.config = config
         self.reference = controllers.reference_policy(env)
         self.critic = Critic(config, env.physics.torque_limit())
+        self.critic.policy = self.omega  # the lookahead of model_depth > 1 follows it
         self.umax = env.physics.torque_limit()
 
     def omega(self, states: np.ndarray) -> np.ndarray:
