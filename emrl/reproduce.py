@@ -31,7 +31,7 @@ import pathlib
 import platform
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable
 
@@ -42,6 +42,7 @@ from emrl import config as config_lib
 from emrl import run
 
 BACKENDS = ("local", "ray")
+_WATCH_SECONDS = 1.0  # how often the local backend checks that its workers are alive
 PAPER_EPISODES = {("pendulum", "swingup", "softmax"): 17, ("acrobot", "balance", "softmax"): 18,
                   ("pendulum", "swingup", "gradient"): 40, ("acrobot", "balance", "gradient"): 37}
 
@@ -167,9 +168,18 @@ def _local(jobs: list[Job], root: pathlib.Path, workers: int, done: Callable) ->
     others = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
     try:
-        futures = [pool.submit(_run_job_in, (job, root)) for job in jobs]
-        for future in as_completed(futures):
-            done(future.result())
+        pending = {pool.submit(_run_job_in, (job, root)) for job in jobs}
+        started = set()  # the pool's workers seen so far
+        while pending:
+            finished, pending = wait(pending, timeout=_WATCH_SECONDS,
+                                     return_when=FIRST_COMPLETED)
+            for future in finished:
+                done(future.result())
+            # The pool itself can miss the death of a worker it started while it was waiting
+            # (CPython 3.11: it then waits for another worker's result first), so look too.
+            started |= set(multiprocessing.active_children()) - others
+            if pending and any(worker.exitcode is not None for worker in started):
+                raise BrokenProcessPool("a worker exited")
     except BrokenProcessPool:
         _stop(pool, others)
         raise RuntimeError("a worker process died (killed from outside, out of memory?); "

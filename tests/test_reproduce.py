@@ -197,7 +197,9 @@ def test_a_worker_killed_from_outside_is_an_error_not_a_hang(tmp_path):
     process = _reproduce_past_its_first_checkpoint(out)
     workers = [pid for pid in _descendants(process.pid) if _is_live_worker(pid, b"spawn_main")]
     assert workers, "reproduce started no worker processes"
-    os.kill(workers[0], signal.SIGKILL)  # as the out-of-memory killer would
+    # As the out-of-memory killer would; the later-started worker, which CPython 3.11's pool
+    # could leave unwatched until another worker's run ended.
+    os.kill(max(workers), signal.SIGKILL)
     try:
         code = process.wait(timeout=60)
     finally:
