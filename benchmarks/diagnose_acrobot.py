@@ -23,14 +23,15 @@ stops the learner. The LQR itself, held like the learner, is the reference.
 """
 
 import argparse
+import dataclasses
 
 import numpy as np
 
 import suite
 from emrl import config as config_lib
 from emrl import evaluation
-from emrl.ngnet import NGnet
 from emrl.features import StateFeatures
+from emrl.ngnet import NGnet
 from suite import rollout
 from suite.common import wrap_angle
 from suite.controllers import AcrobotLQR
@@ -132,7 +133,7 @@ def main() -> None:
     features = StateFeatures(cfg.state_scale, cfg.periodic_inputs)
     widths = np.broadcast_to(np.asarray(cfg.critic_net.init_width, float),
                              (features.dim + 1,))[:-1]
-    net = NGnet(features.dim, 1, config_lib.dataclasses.replace(
+    net = NGnet(features.dim, 1, dataclasses.replace(
         cfg.critic_net, init_width=tuple(float(w) for w in widths)))
     inputs = features(states)
     for _ in range(args.sweeps):
