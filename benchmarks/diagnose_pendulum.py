@@ -36,7 +36,6 @@ iterations: what the network could represent.
 """
 
 import argparse
-import csv
 import math
 import pathlib
 
@@ -148,17 +147,16 @@ def milestones(folders: list[str]) -> None:
     print(f"{'run':<60} {'set >= 90%':>10} {'hanging':>8} {'solved':>7}")
     solved_at = []
     for path in runs:
-        with open(path / "progress.csv", newline="") as file:
-            rows = list(csv.DictReader(file))
+        rows = run.read_progress(path / "progress.csv")
 
         def first(test):
             return next((row["episode"] for row in rows if test(row)), "never")
 
-        solved = first(lambda r: r["solved"] == "1")
-        solved_at.append(math.inf if solved == "never" else int(solved))
-        print(f"{path.name:<60} "
-              f"{first(lambda r: float(r['success_fraction']) >= 0.9):>10} "
-              f"{first(lambda r: r['hanging_success'] == '1'):>8} {solved:>7}")
+        solved = run.episodes_to_success(rows)
+        solved_at.append(math.inf if solved is None else solved)
+        print(f"{path.name:<60} {first(lambda r: r['success_fraction'] >= 0.9):>10} "
+              f"{first(lambda r: r['hanging_success']):>8} "
+              f"{'never' if solved is None else solved:>7}")
     quartiles = [reproduce.order_statistic(solved_at, q) for q in (0.25, 0.5, 0.75)]
     print(f"{len(runs)} runs: episodes to success median {quartiles[1]:g} (IQR {quartiles[0]:g}-"
           f"{quartiles[2]:g}), solved {sum(math.isfinite(e) for e in solved_at)} / {len(runs)}")
