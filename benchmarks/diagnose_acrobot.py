@@ -105,6 +105,8 @@ def main() -> None:
     parser.add_argument("--depth", type=int, default=1)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
+    if min(args.episodes, args.starts, args.depth) < 1 or args.sweeps < 0 or args.noise < 0:
+        parser.error("--episodes, --starts and --depth must be >= 1, --sweeps and --noise >= 0")
     try:
         cfg = config_lib.with_overrides(config_lib.default_config("acrobot", "balance"),
                                         config_lib.parse_overrides(args.set))
