@@ -82,11 +82,26 @@ class SoftmaxActor(_NGnetActor):
             xs = np.repeat(inputs, grid.size, axis=0)
             us = np.tile(grid, inputs.shape[0])[:, None]
         effective = weights.sum() ** 2 / (weights**2).sum() / weights.size
+        if cfg.actor_update == "batch":  # the same weighted objective by batch EM
+            used = weights > 0
+            means = self._target_means(inputs, us[:, 0], weights)
+            self.net.produce(inputs, means[:, None])
+            self.net.fit(xs[used], us[used], n_iter=cfg.actor_iterations, tol=0.0,
+                         weight=weights[used], anchor=cfg.actor_anchor)
+            return {"actor_weight_ess": float(effective)}
         for _ in range(cfg.actor_sweeps):
             order = rng.permutation(weights.size)
             self.net.partial_fit(xs[order], us[order], weight=weights[order],  # (22)
                                  batch_size=cfg.actor_batch)
         return {"actor_weight_ess": float(effective)}
+
+
+    @staticmethod
+    def _target_means(inputs: np.ndarray, us: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """The weighted mean of u per state of `inputs` (T, N), samples in state order."""
+        per_state = weights.reshape(inputs.shape[0], -1)
+        return (per_state * us.reshape(per_state.shape)).sum(axis=1) / np.maximum(
+            per_state.sum(axis=1), 1e-300)
 
 
 class GradientActor(_NGnetActor):

@@ -10,6 +10,7 @@ from emrl.ngnet import NGnetConfig
 ACTORS = ("softmax", "gradient")
 CRITICS = ("faithful", "best")
 ACTOR_FITS = ("importance", "quadrature")
+ACTOR_UPDATES = ("online", "batch")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,6 +60,11 @@ class AgentConfig:
     # 8/8; tuning seeds 20-27: 16, 7/8 against 16.5, 8/8) [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
     actor_sweeps: int = 1  # passes of the modified on-line EM over the episode [here]
+    actor_update: str = "online"  # "online": the modified on-line EM (22) [paper]; "batch":
+    # `actor_iterations` weighted batch EM iterations over the same samples, each unit
+    # anchored by `actor_anchor` pseudo-samples of its parameters before the fit [here]
+    actor_iterations: int = 3
+    actor_anchor: float = 2.0
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
     # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
     actor_batch: int = 20  # samples per M-step of the actor's fit; 1 = step-wise [paper];
@@ -86,7 +92,8 @@ class AgentConfig:
         ridge=1e-2, min_variance=1e-3)
 
     def __post_init__(self):
-        choices = {"actor": ACTORS, "critic": CRITICS, "actor_fit": ACTOR_FITS}
+        choices = {"actor": ACTORS, "critic": CRITICS, "actor_fit": ACTOR_FITS,
+                   "actor_update": ACTOR_UPDATES}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}; "
@@ -120,6 +127,9 @@ class AgentConfig:
             "actor_replay": isinstance(self.actor_replay, int) and self.actor_replay >= 0,
             "actor_states": isinstance(self.actor_states, int) and self.actor_states >= 0,
             "actor_sweeps": isinstance(self.actor_sweeps, int) and self.actor_sweeps >= 1,
+            "actor_iterations": isinstance(self.actor_iterations, int)
+            and self.actor_iterations >= 1,
+            "actor_anchor": self.actor_anchor >= 0,
             "replay_batch": isinstance(self.replay_batch, int) and self.replay_batch >= 1,
             "actor_batch": isinstance(self.actor_batch, int) and self.actor_batch >= 1,
             "initial_exploration": self.initial_exploration > 0,

@@ -374,6 +374,19 @@ class NGnet:
         self._stats, self._usage = self._stats[keep], self._usage[keep]
         self._m_step()
 
+    def produce(self, x, y) -> int:
+        """Production alone: a unit at each sample, in order, still far from every unit (the
+        criterion of `partial_fit`); returns how many were added."""
+        x = self._check_x(x)
+        y = self._check_y(y, x.shape[0])
+        if self.n_units == 0:
+            self.add_unit(x[0], y[0])
+        before = self.n_units
+        xts = self._augment(x)
+        outer = (xts[:, :, None] * xts[:, None, :]).reshape(xts.shape[0], -1)
+        self._produce_for(xts, y, outer, self._mahalanobis(xts, outer))
+        return self.n_units - before
+
     # ----------------------------------------------------------------- on-line EM
     def _next_discount(self) -> float:
         """lambda(t) of the next step: the schedule of NGnetConfig, capped."""
@@ -528,24 +541,39 @@ class NGnet:
                 self.remove_units(keep)
 
     # ----------------------------------------------------------------- batch EM
-    def fit(self, x, y, n_iter: int = 100, tol: float = 1e-8) -> NGnet:
+    def fit(self, x, y, n_iter: int = 100, tol: float = 1e-8, weight=None,
+            anchor: float = 0.0) -> NGnet:
         """Batch EM (3)-(5) from the current units: the reference for the on-line EM.
 
         The weighted means (5) replace the on-line statistics, so `partial_fit` can go on.
+        `weight` (T,) multiplies each sample's posterior, as in the modified E-step (20b).
+        `anchor` > 0 adds, to every unit's sums, `anchor` pseudo-samples of the parameters it
+        had before the fit (its sums rescaled to that count): a unit the data do not reach
+        keeps what it was instead of being left without statistics, and every unit is pulled
+        toward its old parameters by that many samples.
         """
         self._require_units()
         x = self._check_x(x)
         y = self._check_y(y, x.shape[0])
-        features = self._features(self._augment(x), y)
+        weights = np.ones(x.shape[0]) if weight is None else np.asarray(weight, dtype=float)
+        if weights.shape != (x.shape[0],) or not (np.isfinite(weights).all()
+                                                   and (weights >= 0).all()):
+            raise ValueError(f"weight must be finite, non-negative and of shape ({x.shape[0]},)")
+        if anchor < 0:
+            raise ValueError(f"anchor must be >= 0; got {anchor!r}")
+        features = self._features(self._augment(x), y) * weights[:, None]
+        prior = self._stats * (anchor / self.counts)[:, None]
+        prior_usage = self._usage * (anchor / self.counts)
+        total = weights.sum() + anchor * self.n_units
         previous = -np.inf
         for _ in range(n_iter):
             log_joint = self.log_joint(x, y)  # E-step (3)
             log_norm = _logsumexp(log_joint, axis=1)
             posterior = np.exp(log_joint - log_norm)
-            self._stats = posterior.T @ features  # (5), times T: the same ratios
-            self._usage = posterior.mean(axis=0)
+            self._stats = posterior.T @ features + prior  # (5), times T: the same ratios
+            self._usage = (weights @ posterior + prior_usage) / total
             self._m_step()  # M-step
-            likelihood = float(log_norm.mean())
+            likelihood = float(weights @ log_norm[:, 0]) / max(weights.sum(), 1e-300)
             if abs(likelihood - previous) <= tol * max(1.0, abs(likelihood)):
                 break
             previous = likelihood

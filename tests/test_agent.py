@@ -351,3 +351,35 @@ def test_actor_states_draws_that_many_distinct_buffer_states():
     last = agent.actor.features(agent.critic.buffer[-100:, :2])
     assert inputs.shape[0] == 30 * 5 and states.shape[0] == 30
     assert all(np.isclose(last, row).all(axis=1).any() for row in states)
+
+
+class SineCritic:
+    """A stand-in critic whose Q(x, u) = -(u - 3 sin q)^2 peaks at u = 3 sin q."""
+
+    @staticmethod
+    def q_grid(states, actions):
+        return -(actions[None, :] - 3.0 * np.sin(states[:, :1])) ** 2
+
+
+def test_batch_actor_update_fits_the_softmax_target_mean_at_the_states():
+    """actor_update=batch: weighted batch EM over the quadrature samples (18), anchored; the
+    actor then follows its target closely, where one on-line pass lags behind it."""
+    config = dataclasses.replace(plain(default_config("pendulum", "swingup")), temperature=0.5,
+                                 actor_grid=0)  # one wide unit, then production
+    rng = np.random.default_rng(7)
+    states = rng.uniform(-1, 1, (600, 2)) * np.array([3.0, 6.0])
+    grid, pi = SoftmaxActor(config, 5.0).target_policy(states, SineCritic())
+    wanted = pi @ grid
+    errors = {}
+    for update in ("online", "batch"):
+        actor = SoftmaxActor(dataclasses.replace(config, actor_update=update), 5.0)
+        units = actor.net.n_units
+        actor.learn(states, None, None, SineCritic(), rng)
+        errors[update] = np.sqrt(np.mean((actor.deterministic(states) - wanted) ** 2))
+        assert actor.net.n_units > units + 20
+    assert errors["batch"] < 0.5 < errors["online"]
+    with pytest.raises(ValueError, match="actor_update"):
+        with_overrides(config, {"actor_update": "sometimes"})
+    for key in ("actor_iterations", "actor_anchor"):
+        with pytest.raises(ValueError, match=key):
+            with_overrides(config, {key: "-1"})

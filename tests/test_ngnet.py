@@ -298,3 +298,45 @@ def test_saved_files_get_the_usual_permissions(tmp_path):
     os.umask(umask)
     assert (tmp_path / "net.npz").stat().st_mode & 0o777 == 0o666 & ~umask
     assert not list(tmp_path.glob("*.tmp.npz"))
+
+
+def test_weighted_batch_em_equals_batch_em_on_the_samples_repeated():
+    """A weight of 2 in fit is the sample given twice, 0 is the sample left out."""
+    x, y = sample_true_ngnet(np.random.default_rng(5), 600)
+    weights = np.tile([0.0, 1.0, 2.0], 200)
+    repeated = np.repeat(np.arange(600), weights.astype(int))
+    weighted = started_net(NGnetConfig()).fit(x, y, n_iter=20, tol=0.0, weight=weights)
+    plain = started_net(NGnetConfig()).fit(x[repeated], y[repeated], n_iter=20, tol=0.0)
+    np.testing.assert_allclose(weighted.regressors, plain.regressors, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(weighted.variances, plain.variances, rtol=1e-8)
+    np.testing.assert_allclose(weighted.means, plain.means, rtol=1e-8, atol=1e-10)
+
+
+def test_anchored_batch_em_keeps_a_unit_no_sample_reaches():
+    net = started_net(NGnetConfig())
+    net.add_unit([20.0, 20.0], [3.0], width=0.5, variance=0.5)
+    before = {"mean": net.means[-1].copy(), "w": net.regressors[-1].copy(),
+              "var": net.variances[-1]}
+    x, y = sample_true_ngnet(np.random.default_rng(6), 20_000)
+    net.fit(x, y, n_iter=30, anchor=1.0)  # one pseudo-sample beside ~6700 per true unit
+    np.testing.assert_allclose(net.means[-1], before["mean"], atol=1e-9)
+    np.testing.assert_allclose(net.regressors[-1], before["w"], atol=1e-9)
+    assert net.variances[-1] == pytest.approx(before["var"])
+    alone = started_net(NGnetConfig()).fit(x, y, n_iter=30)  # without the far unit, anchor
+    np.testing.assert_allclose(net.regressors[:3], alone.regressors, atol=0.02)
+    # the pseudo-sample (old output 0, variance 1) against ~6700 adds up to ~(1 + 3^2) / 6700
+    np.testing.assert_allclose(net.variances[:3], alone.variances, atol=0.003)
+    with pytest.raises(ValueError, match="anchor"):
+        net.fit(x, y, anchor=-1.0)
+    with pytest.raises(ValueError, match="weight"):
+        net.fit(x, y, weight=-np.ones(20_000))
+
+
+def test_produce_adds_units_only_at_samples_far_from_all_units():
+    net = started_net(NGnetConfig(produce_distance=2.0))
+    far = np.array([[10.0, 10.0], [10.05, 10.0], [-10.0, 5.0]])
+    near = TRUE_MEANS + 0.3
+    assert net.produce(near, np.zeros((3, 1))) == 0
+    assert net.produce(far, np.ones((3, 1))) == 2  # the second is near the first new unit
+    np.testing.assert_allclose(net.means[3:], far[[0, 2]])
+    np.testing.assert_allclose(net.predict(far[[0, 2]]), [[1.0], [1.0]], atol=1e-6)
