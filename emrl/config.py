@@ -60,11 +60,18 @@ class AgentConfig:
     # 8/8; tuning seeds 20-27: 16, 7/8 against 16.5, 8/8) [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
     actor_sweeps: int = 1  # passes of the modified on-line EM over the episode [here]
-    actor_update: str = "online"  # "online": the modified on-line EM (22) [paper]; "batch":
-    # `actor_iterations` weighted batch EM iterations over the same samples, each unit
-    # anchored by `actor_anchor` pseudo-samples of its parameters before the fit [here]
-    actor_iterations: int = 3
-    actor_anchor: float = 2.0
+    actor_update: str = "batch"  # "online": the modified on-line EM (22) [paper]; "batch":
+    # `actor_iterations` weighted batch EM iterations over the same samples (the same
+    # objective (18)), each unit anchored by `actor_anchor` pseudo-samples of its parameters
+    # before the fit. The on-line pass followed its target with about half its amplitude (its
+    # units remember ~40 episodes of targets); the batch fit follows it, and exploration is
+    # kept by actor_net.min_variance. Pendulum episodes to success, median (sum over seeds),
+    # all 8/8 solved in 40 (emrl reproduce --seeds 8 --first-seed 20 / 0 --set ...):
+    # seeds 20-27: online 16.5 (144); batch, min_variance 1.0: 10.5 (89); 0.3: 12.5 (117);
+    # 3.0: 12 (99); actor_anchor 10 (min_variance 0.3): 15 (149); 0.5 (1.0): 12.5 (117).
+    # Seeds 0-7: online 12.5 (130); batch 1.0: 10 (89); 0.3: 9.5 (80) [here]
+    actor_iterations: int = 3  # batch EM iterations of each fit, from the current units [here]
+    actor_anchor: float = 2.0  # pseudo-samples of each unit's old parameters in it [here]
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
     # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
     actor_batch: int = 20  # samples per M-step of the actor's fit; 1 = step-wise [paper];
@@ -89,7 +96,7 @@ class AgentConfig:
     actor_net: NGnetConfig = NGnetConfig(
         init_width=0.08, init_variance=1.0, prior_samples=2.0, produce_distance=2.0,
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.998,
-        ridge=1e-2, min_variance=1e-3)
+        ridge=1e-2, min_variance=1.0)  # the soft-max actor's exploration floor, sigma >= 1
 
     def __post_init__(self):
         choices = {"actor": ACTORS, "critic": CRITICS, "actor_fit": ACTOR_FITS,
@@ -154,8 +161,9 @@ class AgentConfig:
 
     @classmethod
     def from_dict(cls, values: dict) -> AgentConfig:
-        """Inverse of `to_dict`; unknown keys raise ValueError."""
-        values = dict(values)
+        """Inverse of `to_dict`; unknown keys raise ValueError. A key missing is read at the
+        behaviour from before the option existed (see `_BEFORE_OPTION`)."""
+        values = {**_BEFORE_OPTION, **values}
         unknown = set(values) - {f.name for f in dataclasses.fields(cls)}
         if unknown:
             raise ValueError(f"unknown config keys: {', '.join(sorted(unknown))}")
@@ -171,13 +179,22 @@ class AgentConfig:
         return json.dumps(self.to_dict(), indent=2)
 
 
+# Options whose default is not the behaviour from before they existed: a config written then
+# (a run folder's config.json, an agent.npz) lacks the key and ran with this value.
+_BEFORE_OPTION = {"actor_update": "online"}
+# The actor NGnet of the on-line EM fits (faithful critic, gradient actor): no exploration
+# floor, as before the batch fit (the gradient actor's net is deterministic).
+_ONLINE_ACTOR_NET = dataclasses.replace(AgentConfig.actor_net, min_variance=1e-3)
+
+
 def _faithful(config: AgentConfig) -> AgentConfig:
     """The paper's critic as written: one-step target (13), on-line only, no hold."""
     return dataclasses.replace(config, critic="faithful", hold=1, trace_lambda=0.0,
                                replay_sweeps=0, online_critic=True, advantage_critic=False,
                                actor_fit="importance", replay_batch=1, actor_batch=1,
                                advantage_model=False, actor_replay=0, periodic_inputs=False,
-                               train_init="default")
+                               train_init="default", actor_update="online",
+                               actor_net=_ONLINE_ACTOR_NET)
 
 
 _TASK_DEFAULTS = {
@@ -200,6 +217,8 @@ def default_config(domain: str, task: str, actor: str = "softmax",
         raise ValueError(f"no learner config for {domain} {task}; valid: {valid}")
     config = AgentConfig(domain=domain, task=task, actor=actor, critic="best",
                          **_TASK_DEFAULTS[(domain, task)])
+    if actor == "gradient":
+        config = dataclasses.replace(config, actor_update="online", actor_net=_ONLINE_ACTOR_NET)
     if critic not in CRITICS:
         raise ValueError(f"critic must be one of {', '.join(CRITICS)}; got {critic!r}")
     return _faithful(config) if critic == "faithful" else config

@@ -16,6 +16,7 @@ import platform
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 import suite
 from emrl import evaluation, npzfile
@@ -134,13 +135,16 @@ def load_agent(path) -> LoadedAgent:
     return LoadedAgent(agent, int(arrays["episode"]))
 
 
+@threadpool_limits.wrap(limits=1)
 def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | None = None,
           progress=None, media: bool = True, resume: bool = False) -> list[dict]:
     """Trains to `episodes`; writes the run folder `out` if given; returns the progress rows.
 
     `progress(row)` is called after each episode (the command line's progress bar). With
     `resume`, the learner's full state is read back from `out` and training goes on from the
-    episode it holds, giving exactly the results of an uninterrupted run.
+    episode it holds, giving exactly the results of an uninterrupted run. NumPy's BLAS is held
+    to one thread: its large products (the actor's batch fit) sum in another order with more
+    threads, so the same seed gives the same run however many cores the machine has.
     """
     rng = np.random.default_rng(seed)
     env = make_env(config, int(rng.integers(2**31)))

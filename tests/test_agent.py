@@ -16,15 +16,25 @@ from suite.common import wrap_angle
 
 
 def spy(net, calls):
-    """Records every partial_fit call of `net` (inputs, outputs, weight), then runs it."""
-    original = net.partial_fit
+    """Records every partial_fit and fit call of `net` (inputs, outputs, weight), then runs it
+    (the actor's on-line and batch updates see the same samples and weights)."""
+    original_partial, original_fit = net.partial_fit, net.fit
 
-    def recording(x, y, weight=1.0, manage_units=True, batch_size=1):
+    def record(x, y, weight):
+        weight = 1.0 if weight is None else weight
         calls.append((np.array(x, float), np.array(y, float),
                       np.broadcast_to(np.asarray(weight, float), (np.atleast_2d(x).shape[0],))))
-        return original(x, y, weight=weight, manage_units=manage_units, batch_size=batch_size)
 
-    net.partial_fit = recording
+    def partial(x, y, weight=1.0, manage_units=True, batch_size=1):
+        record(x, y, weight)
+        return original_partial(x, y, weight=weight, manage_units=manage_units,
+                                batch_size=batch_size)
+
+    def fit(x, y, weight=None, **kwargs):
+        record(x, y, weight)
+        return original_fit(x, y, weight=weight, **kwargs)
+
+    net.partial_fit, net.fit = partial, fit
 
 
 def plain(config):

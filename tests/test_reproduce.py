@@ -1,5 +1,6 @@
 """emrl reproduce: jobs, aggregation over seeds, resuming, backends, the command line."""
 
+import dataclasses
 import json
 import math
 import os
@@ -12,6 +13,7 @@ import time
 import pytest
 
 from emrl import cli, reproduce, run
+from emrl.config import AgentConfig
 
 
 def _rows(solved_at, episodes=6, final_success=0.5):
@@ -267,3 +269,19 @@ def test_a_killed_reproduce_stops_its_workers(tmp_path):
     assert not (out / "report.md").exists()
     episodes = [len(run.read_progress(p)) for p in out.glob("runs/*/progress.csv")]
     assert episodes and max(episodes) < 60
+
+
+def test_a_run_of_the_on_line_actor_from_before_actor_update_is_not_taken_for_a_batch_one(
+        tmp_path):
+    """actor_update's default changed: a config without the key ran the on-line fit."""
+    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 2)
+    online = dataclasses.replace(job.config(), actor_update="online")
+    folder = tmp_path / job.name
+    run.prepare_run_folder(folder)
+    run.train(online, job.seed, 1, folder, media=False)
+    saved = json.loads((folder / "config.json").read_text())
+    del saved["config"]["actor_update"]  # as emrl wrote it before the option
+    (folder / "config.json").write_text(json.dumps(saved))
+    assert AgentConfig.from_dict(saved["config"]) == online
+    with pytest.raises(ValueError, match="another config"):
+        reproduce.run_job(job, folder)
