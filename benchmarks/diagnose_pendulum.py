@@ -158,8 +158,9 @@ def milestones(folders: list[str]) -> None:
               f"{first(lambda r: r['hanging_success']):>8} "
               f"{'never' if solved is None else solved:>7}")
     quartiles = [reproduce.order_statistic(solved_at, q) for q in (0.25, 0.5, 0.75)]
-    print(f"{len(runs)} runs: episodes to success median {quartiles[1]:g} (IQR {quartiles[0]:g}-"
-          f"{quartiles[2]:g}), solved {sum(math.isfinite(e) for e in solved_at)} / {len(runs)}")
+    median, q1, q3 = (reproduce.format_episodes(quartiles[k]) for k in (1, 0, 2))
+    print(f"{len(runs)} runs: episodes to success median {median} (IQR {q1}-{q3}), solved "
+          f"{sum(math.isfinite(e) for e in solved_at)} / {len(runs)}")
 
 
 def fit(folder: str, iterations: int) -> None:
@@ -178,7 +179,7 @@ def fit(folder: str, iterations: int) -> None:
               f"{output @ target / (target @ target):5.2f}  exploration std {exploration:5.2f}")
 
     print(f"{states.shape[0]} buffer states; target mean |u| {np.abs(target).mean():.2f} N m")
-    report("actor as learned (on-line EM)", agent.actor)
+    report(f"actor as learned ({agent.config.actor_update} fit)", agent.actor)
     fresh = SoftmaxActor(agent.config, agent.torque_limit)
     fresh.net.fit(fresh.features(states), target[:, None], n_iter=iterations)
     report(f"fresh, {iterations} batch EM iterations", fresh)
@@ -205,20 +206,19 @@ def main() -> None:
     fit_parser.add_argument("run")
     fit_parser.add_argument("--iterations", type=int, default=5)
     args = parser.parse_args()
-    if args.command == "energy":
-        energy(args.run)
-        return
-    if args.command == "milestones":
-        milestones(args.folders)
-        return
-    if args.command == "fit":
-        fit(args.run, args.iterations)
-        return
-    overrides = config_lib.parse_overrides(args.set)
-    if args.command == "oracle":
-        oracle(args.episodes, args.seed, overrides, args.task)
-    else:
-        critic_policies(args.episodes, args.seed, overrides)
+    try:
+        if args.command == "energy":
+            energy(args.run)
+        elif args.command == "milestones":
+            milestones(args.folders)
+        elif args.command == "fit":
+            fit(args.run, args.iterations)
+        elif args.command == "oracle":
+            oracle(args.episodes, args.seed, config_lib.parse_overrides(args.set), args.task)
+        else:
+            critic_policies(args.episodes, args.seed, config_lib.parse_overrides(args.set))
+    except ValueError as error:  # a bad folder or --set: one line, not a traceback
+        raise SystemExit(f"diagnose_pendulum.py: {error}") from None
 
 
 if __name__ == "__main__":

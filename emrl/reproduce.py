@@ -326,8 +326,9 @@ def aggregate(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     return {"groups": groups, "runs": per_run}
 
 
-def _cell(value: float | None) -> str:
-    return "never" if value is None else f"{value:g}"
+def format_episodes(value: float | None) -> str:
+    """An episodes-to-success figure as the tables print it: "never" for None or inf."""
+    return "never" if value is None or math.isinf(value) else f"{value:g}"
 
 
 def results_table(groups: list[dict]) -> str:
@@ -337,9 +338,10 @@ def results_table(groups: list[dict]) -> str:
              "|---|---|---|---|---|---|---|---|"]
     for g in groups:
         settings = ", ".join(f"{k}={v}" for k, v in g["overrides"].items()) or "-"
+        median, q1, q3 = (format_episodes(g[key]) for key in ("median", "q1", "q3"))
         lines.append(
             f"| {g['domain']} {g['task']} | {g['actor']} | {g['critic']} | {settings} | "
-            f"{_cell(g['median'])} ({_cell(g['q1'])}-{_cell(g['q3'])}) | "
+            f"{median} ({q1}-{q3}) | "
             f"{g['solved']} / {len(g['seeds'])} (budget {g['episodes']}) | "
             f"{g['median_final_success']:.2f} | {g['paper'] if g['paper'] else '-'} |")
     return "\n".join(lines)
@@ -421,9 +423,10 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
               "actor from hanging still (acrobot: the first evaluation start).", "",
               "| run | episodes to success | final success | final return | final hanging "
               "return | final swing-up time (s) |", "|---|---|---|---|---|---|"]
-    lines += [f"| {r['name']} | {_cell(r['episodes_to_success'])} | {r['final_success']:.2f} | "
-              f"{r['final_return']:.1f} | {r['final_hanging_return']:.1f} | "
-              f"{r['final_swingup_time']:.2f} |" for r in summary["runs"]]
+    lines += [f"| {r['name']} | {format_episodes(r['episodes_to_success'])} | "
+              f"{r['final_success']:.2f} | {r['final_return']:.1f} | "
+              f"{r['final_hanging_return']:.1f} | {r['final_swingup_time']:.2f} |"
+              for r in summary["runs"]]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return summary
 

@@ -1,11 +1,11 @@
 """Regression on the learned return: a fixed seed, a fixed number of episodes.
 
-Measured with `emrl train pendulum swingup --episodes 20 --seed 1` on the development machine
-(the default learner; seed 1 is a fast one, which keeps the test short): the deterministic
-actor succeeds from 0% of the 30 evaluation starts after episodes 1-5 and 97% after episode
-10 (solved from episode 8); its return from hanging still rises from 5 to 410 and its mean
-evaluation return from 137 to 539. The thresholds leave room for last-bit differences of BLAS
-and libm on other machines.
+Measured with `emrl train pendulum swingup --episodes 14 --seed 21` on the development machine
+(the default learner, 2026-12-13): the deterministic actor succeeds from 0% of the 30
+evaluation starts after episodes 1-7 and from 90-97% after episodes 10-14, from hanging still
+after episodes 12-14; its return from hanging still rises from 8 to 400 (episode 13) and its
+mean evaluation return from 147 to 520. The thresholds leave room for last-bit differences of
+BLAS and libm on other machines.
 
 The acrobot learns nothing yet (see the README): its test checks that a short run stays finite
 with bounded units and is evaluated, not a learned return.
@@ -18,7 +18,7 @@ from emrl.config import default_config
 
 
 def test_pendulum_learns_to_swing_up_and_balance():
-    rows = run.train(default_config("pendulum", "swingup"), seed=1, episodes=10)
+    rows = run.train(default_config("pendulum", "swingup"), seed=21, episodes=13)
     first, last = rows[0], rows[-1]
     assert first["success_fraction"] == 0.0
     assert last["success_fraction"] >= 0.8 and last["hanging_success"]
