@@ -61,10 +61,17 @@ class SoftmaxActor(_NGnetActor):
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
               critic: Critic, rng: np.random.Generator) -> dict[str, float]:
-        """Modified on-line EM (22) on the saved trajectory; returns weight diagnostics.
+        """Fits the actor to the soft-max policy at `states`; returns weight diagnostics.
 
-        "importance": the E-step weight (20b), h = P(i|x,u) exp(Q(x,u)/T) / P(u|x,theta_0),
-        in the log domain, clipped at `max_log_weight` above its mean and scaled to mean 1.
+        `actor_update` "online": the modified on-line EM (22), `actor_sweeps` shuffled passes
+        in mini-batches of `actor_batch`; "batch": `actor_iterations` of weighted batch EM
+        over the same samples, from the current units (a unit is produced first at each state
+        far from all units), each unit anchored by `actor_anchor` pseudo-samples of its old
+        parameters.
+
+        `actor_fit` "importance": the E-step weight (20b), h = P(i|x,u) exp(Q(x,u)/T) /
+        P(u|x,theta_0), in the log domain, clipped at `max_log_weight` above its mean and scaled
+        to mean 1.
         "quadrature": the expectation over u of (18) by quadrature at each visited state:
         samples (x, u_j) on a grid of u with weights pi(u_j|x), normalised per state.
         """
@@ -82,7 +89,7 @@ class SoftmaxActor(_NGnetActor):
             xs = np.repeat(inputs, grid.size, axis=0)
             us = np.tile(grid, inputs.shape[0])[:, None]
         effective = weights.sum() ** 2 / (weights**2).sum() / weights.size
-        if cfg.actor_update == "batch":  # the same weighted objective by batch EM
+        if cfg.actor_update == "batch":  # (18) by batch EM, the E-step weighted as in (22)
             used = weights > 0
             means = self._target_means(inputs, us[:, 0], weights)
             self.net.produce(inputs, means[:, None])
@@ -94,7 +101,6 @@ class SoftmaxActor(_NGnetActor):
             self.net.partial_fit(xs[order], us[order], weight=weights[order],  # (22)
                                  batch_size=cfg.actor_batch)
         return {"actor_weight_ess": float(effective)}
-
 
     @staticmethod
     def _target_means(inputs: np.ndarray, us: np.ndarray, weights: np.ndarray) -> np.ndarray:
