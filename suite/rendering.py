@@ -146,5 +146,5 @@ def write_time_series(trajectory: Trajectory, path, joint_names, title: str = ""
     ax_control.set_ylabel("control u (N m)")
     ax_control.set_xlabel("time (s)")
     if title:
-        ax_angle.set_title(title)
+        ax_angle.set_title(title, fontsize="medium")  # a run's title fits the figure's width
     return save_figure(figure, path)
