@@ -59,7 +59,7 @@ class AgentConfig:
     # (episodes to success, median / solved in 40: tuning seeds 0-7: 13.5, 6/8 against 12.5,
     # 8/8; tuning seeds 20-27: 16, 7/8 against 16.5, 8/8) [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
-    actor_sweeps: int = 1  # passes of the modified on-line EM over the episode [here]
+    actor_sweeps: int = 1  # passes of the modified on-line EM (actor_update=online) [here]
     actor_update: str = "batch"  # "online": the modified on-line EM (22) [paper]; "batch":
     # `actor_iterations` weighted batch EM iterations over the same samples (the same
     # objective (18)), each unit anchored by `actor_anchor` pseudo-samples of its parameters
@@ -74,7 +74,7 @@ class AgentConfig:
     actor_anchor: float = 2.0  # pseudo-samples of each unit's old parameters in it [here]
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
     # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
-    actor_batch: int = 20  # samples per M-step of the actor's fit; 1 = step-wise [paper];
+    actor_batch: int = 20  # samples per M-step of the on-line actor fit; 1 = step-wise [paper];
     # 180 learned slower (seeds 0-7: median 19 against 13) [here]
     initial_exploration: float = 2.5  # std of the first actor's u, torque units [here]
     actor_grid: int = 0  # > 0: the actor starts as this many units per state dimension [here]

@@ -14,8 +14,8 @@ as the local backend's for the same seeds.
 
 Each worker (local process or Ray task) keeps NumPy's BLAS to one thread: a worker is one
 core's share. Left to itself, OpenBLAS spreads a run's large matrix products over every core,
-so K workers on K cores would start K threads each (on a 2-core machine the difference is
-within the noise of benchmarks/scaling.py; the results are the same either way).
+so K workers on K cores would start K threads each. (`run.train` holds one thread too, for
+the results: a product split over threads sums in another order.)
 """
 
 from __future__ import annotations
