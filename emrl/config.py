@@ -182,9 +182,10 @@ class AgentConfig:
 # Options whose default is not the behaviour from before they existed: a config written then
 # (a run folder's config.json, an agent.npz) lacks the key and ran with this value.
 _BEFORE_OPTION = {"actor_update": "online"}
-# The actor NGnet of the on-line EM fits (faithful critic, gradient actor): no exploration
+# The actor fit of the faithful critic and the gradient actor: the on-line EM, no exploration
 # floor, as before the batch fit (the gradient actor's net is deterministic).
-_ONLINE_ACTOR_NET = dataclasses.replace(AgentConfig.actor_net, min_variance=1e-3)
+_ONLINE_ACTOR = dict(actor_update="online",
+                     actor_net=dataclasses.replace(AgentConfig.actor_net, min_variance=1e-3))
 
 
 def _faithful(config: AgentConfig) -> AgentConfig:
@@ -193,8 +194,7 @@ def _faithful(config: AgentConfig) -> AgentConfig:
                                replay_sweeps=0, online_critic=True, advantage_critic=False,
                                actor_fit="importance", replay_batch=1, actor_batch=1,
                                advantage_model=False, actor_replay=0, periodic_inputs=False,
-                               train_init="default", actor_update="online",
-                               actor_net=_ONLINE_ACTOR_NET)
+                               train_init="default", **_ONLINE_ACTOR)
 
 
 _TASK_DEFAULTS = {
@@ -218,7 +218,7 @@ def default_config(domain: str, task: str, actor: str = "softmax",
     config = AgentConfig(domain=domain, task=task, actor=actor, critic="best",
                          **_TASK_DEFAULTS[(domain, task)])
     if actor == "gradient":
-        config = dataclasses.replace(config, actor_update="online", actor_net=_ONLINE_ACTOR_NET)
+        config = dataclasses.replace(config, **_ONLINE_ACTOR)
     if critic not in CRITICS:
         raise ValueError(f"critic must be one of {', '.join(CRITICS)}; got {critic!r}")
     return _faithful(config) if critic == "faithful" else config

@@ -251,8 +251,13 @@ class NGnet:
         `outer` (T, K*K), the flattened x~ x~', if already at hand.
         """
         if outer is None:
-            outer = (xt[:, :, None] * xt[:, None, :]).reshape(xt.shape[0], -1)
+            outer = self._outer(xt)
         return np.maximum(outer @ self._precision.T - 1.0, 0.0)
+
+    @staticmethod
+    def _outer(xt: np.ndarray) -> np.ndarray:
+        """The flattened x~ x~' of a batch (T, K) -> (T, K*K)."""
+        return (xt[:, :, None] * xt[:, None, :]).reshape(xt.shape[0], -1)
 
     def _log_gaussians(self, xt: np.ndarray) -> np.ndarray:
         """log G_i(x) (1b) for a batch x~ (T, K) -> (T, M)."""
@@ -286,6 +291,18 @@ class NGnet:
         if y.shape[1] != self.output_dim:
             raise ValueError(f"outputs must have {self.output_dim} columns; got {y.shape[1]}")
         return y
+
+    @staticmethod
+    def _check_weights(weight, rows: int) -> np.ndarray:
+        """Sample weights, a scalar or (T,), finite and >= 0, as a (T,) array."""
+        weights = np.asarray(weight, dtype=float)
+        if weights.ndim == 0:
+            weights = np.full(rows, float(weights))
+        if weights.shape != (rows,):
+            raise ValueError(f"weight must be a scalar or have shape ({rows},)")
+        if not (np.isfinite(weights).all() and (weights >= 0).all()):
+            raise ValueError("weights must be finite and non-negative")
+        return weights
 
     def _require_units(self) -> None:
         if self.n_units == 0:
@@ -383,7 +400,7 @@ class NGnet:
             self.add_unit(x[0], y[0])
         before = self.n_units
         xts = self._augment(x)
-        outer = (xts[:, :, None] * xts[:, None, :]).reshape(xts.shape[0], -1)
+        outer = self._outer(xts)
         self._produce_for(xts, y, outer, self._mahalanobis(xts, outer))
         return self.n_units - before
 
@@ -419,13 +436,7 @@ class NGnet:
             raise ValueError(f"batch_size must be an integer >= 1; got {batch_size!r}")
         x = self._check_x(x)
         y = self._check_y(y, x.shape[0])
-        weights = np.asarray(weight, dtype=float)
-        if weights.ndim == 0:
-            weights = np.full(x.shape[0], float(weights))
-        if weights.shape != (x.shape[0],):
-            raise ValueError(f"weight must be a scalar or have shape ({x.shape[0]},)")
-        if not (np.isfinite(weights).all() and (weights >= 0).all()):
-            raise ValueError("weights must be finite and non-negative")
+        weights = self._check_weights(weight, x.shape[0])
         if self.n_units == 0 and not manage_units:
             raise ValueError("the NGnet has no units yet")
         xts = self._augment(x)
@@ -541,12 +552,13 @@ class NGnet:
                 self.remove_units(keep)
 
     # ----------------------------------------------------------------- batch EM
-    def fit(self, x, y, n_iter: int = 100, tol: float = 1e-8, weight=None,
+    def fit(self, x, y, n_iter: int = 100, tol: float = 1e-8, weight=1.0,
             anchor: float = 0.0) -> NGnet:
         """Batch EM (3)-(5) from the current units: the reference for the on-line EM.
 
         The weighted means (5) replace the on-line statistics, so `partial_fit` can go on.
-        `weight` (T,) multiplies each sample's posterior, as in the modified E-step (20b).
+        `weight` (scalar or (T,)) multiplies each sample's posterior, as in the modified
+        E-step (20b).
         `anchor` > 0 adds, to every unit's sums, `anchor` pseudo-samples of the parameters it
         had before the fit (its sums rescaled to that count): a unit the data do not reach
         keeps what it was instead of being left without statistics, and every unit is pulled
@@ -555,16 +567,14 @@ class NGnet:
         self._require_units()
         x = self._check_x(x)
         y = self._check_y(y, x.shape[0])
-        weights = np.ones(x.shape[0]) if weight is None else np.asarray(weight, dtype=float)
-        if weights.shape != (x.shape[0],) or not (np.isfinite(weights).all()
-                                                   and (weights >= 0).all()):
-            raise ValueError(f"weight must be finite, non-negative and of shape ({x.shape[0]},)")
+        weights = self._check_weights(weight, x.shape[0])
         if anchor < 0:
             raise ValueError(f"anchor must be >= 0; got {anchor!r}")
         features = self._features(self._augment(x), y) * weights[:, None]
         prior = self._stats * (anchor / self.counts)[:, None]
         prior_usage = self._usage * (anchor / self.counts)
-        total = weights.sum() + anchor * self.n_units
+        weight_sum = weights.sum()
+        total = weight_sum + anchor * self.n_units
         previous = -np.inf
         for _ in range(n_iter):
             log_joint = self.log_joint(x, y)  # E-step (3)
@@ -573,7 +583,7 @@ class NGnet:
             self._stats = posterior.T @ features + prior  # (5), times T: the same ratios
             self._usage = (weights @ posterior + prior_usage) / total
             self._m_step()  # M-step
-            likelihood = float(weights @ log_norm[:, 0]) / max(weights.sum(), 1e-300)
+            likelihood = float(weights @ log_norm[:, 0]) / max(weight_sum, 1e-300)
             if abs(likelihood - previous) <= tol * max(1.0, abs(likelihood)):
                 break
             previous = likelihood

@@ -118,8 +118,8 @@ def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
 
 
 def _saved_config(saved: dict) -> dict | None:
-    """A run folder's config with the options added since it was written at their defaults
-    (each new option's default is the behaviour before it); None if it cannot be read."""
+    """A run folder's config with the options added since it was written filled in at the
+    behaviour from before them (`AgentConfig.from_dict`); None if it cannot be read."""
     try:
         return config_lib.AgentConfig.from_dict(saved["config"]).to_dict()
     except (KeyError, TypeError, ValueError):

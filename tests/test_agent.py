@@ -21,7 +21,6 @@ def spy(net, calls):
     original_partial, original_fit = net.partial_fit, net.fit
 
     def record(x, y, weight):
-        weight = 1.0 if weight is None else weight
         calls.append((np.array(x, float), np.array(y, float),
                       np.broadcast_to(np.asarray(weight, float), (np.atleast_2d(x).shape[0],))))
 
@@ -30,7 +29,7 @@ def spy(net, calls):
         return original_partial(x, y, weight=weight, manage_units=manage_units,
                                 batch_size=batch_size)
 
-    def fit(x, y, weight=None, **kwargs):
+    def fit(x, y, weight=1.0, **kwargs):
         record(x, y, weight)
         return original_fit(x, y, weight=weight, **kwargs)
 
