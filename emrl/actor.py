@@ -67,7 +67,7 @@ class SoftmaxActor(_NGnetActor):
         in mini-batches of `actor_batch`; "batch": `actor_iterations` of weighted batch EM
         over the same samples, from the current units (a unit is produced first at each state
         far from all units), each unit anchored by `actor_anchor` pseudo-samples of its old
-        parameters.
+        parameters, keeping the fraction `actor_memory` of their sums from before.
 
         `actor_fit` "importance": the E-step weight (20b), h = P(i|x,u) exp(Q(x,u)/T) /
         P(u|x,theta_0), in the log domain, clipped at `max_log_weight` above its mean and scaled
@@ -83,31 +83,28 @@ class SoftmaxActor(_NGnetActor):
             weights = np.exp(log_w - log_w.max())
             weights *= weights.size / weights.sum()
             xs, us = inputs, np.asarray(actions, dtype=float).reshape(-1, 1)
+            means = us
         else:
             grid, pi = self.target_policy(states, critic)
             weights = pi.reshape(-1)
             xs = np.repeat(inputs, grid.size, axis=0)
             us = np.tile(grid, inputs.shape[0])[:, None]
+            means = (pi @ grid)[:, None]
         effective = weights.sum() ** 2 / (weights**2).sum() / weights.size
         if cfg.actor_update == "batch":  # (18) by batch EM, the E-step weighted as in (22)
-            used = weights > 0
-            means = self._target_means(inputs, us[:, 0], weights)
-            self.net.produce(inputs, means[:, None])
-            self.net.fit(xs[used], us[used], n_iter=cfg.actor_iterations, tol=0.0,
-                         weight=weights[used], anchor=cfg.actor_anchor)
+            self.net.produce(inputs, means)
+            if cfg.actor_fit == "importance":
+                self.net.fit(xs, us, n_iter=cfg.actor_iterations, tol=0.0, weight=weights,
+                             anchor=cfg.actor_anchor, memory=cfg.actor_memory)
+            else:
+                self.net.fit_grid(inputs, grid, pi, n_iter=cfg.actor_iterations, tol=0.0,
+                                  anchor=cfg.actor_anchor, memory=cfg.actor_memory)
             return {"actor_weight_ess": float(effective)}
         for _ in range(cfg.actor_sweeps):
             order = rng.permutation(weights.size)
             self.net.partial_fit(xs[order], us[order], weight=weights[order],  # (22)
                                  batch_size=cfg.actor_batch)
         return {"actor_weight_ess": float(effective)}
-
-    @staticmethod
-    def _target_means(inputs: np.ndarray, us: np.ndarray, weights: np.ndarray) -> np.ndarray:
-        """The weighted mean of u per state of `inputs` (T, N), samples in state order."""
-        per_state = weights.reshape(inputs.shape[0], -1)
-        return (per_state * us.reshape(per_state.shape)).sum(axis=1) / np.maximum(
-            per_state.sum(axis=1), 1e-300)
 
 
 class GradientActor(_NGnetActor):

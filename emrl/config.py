@@ -72,6 +72,7 @@ class AgentConfig:
     # Seeds 0-7: online 12.5 (130); batch 1.0: 10 (89); 0.3: 9.5 (80) [here]
     actor_iterations: int = 3  # batch EM iterations of each fit, from the current units [here]
     actor_anchor: float = 2.0  # pseudo-samples of each unit's old parameters in it [here]
+    actor_memory: float = 0.0  # fraction of each unit's old sums kept in the next fit [here]
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
     # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
     actor_batch: int = 20  # samples per M-step of the on-line actor fit; 1 = step-wise [paper];
@@ -137,6 +138,7 @@ class AgentConfig:
             "actor_iterations": isinstance(self.actor_iterations, int)
             and self.actor_iterations >= 1,
             "actor_anchor": self.actor_anchor >= 0,
+            "actor_memory": 0 <= self.actor_memory < 1,
             "replay_batch": isinstance(self.replay_batch, int) and self.replay_batch >= 1,
             "actor_batch": isinstance(self.actor_batch, int) and self.actor_batch >= 1,
             "initial_exploration": self.initial_exploration > 0,

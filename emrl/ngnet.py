@@ -45,6 +45,7 @@ FORMAT_VERSION = 1
 _KIND = "emrl.NGnet"
 _LOG_2PI = math.log(2.0 * math.pi)
 _NEGLIGIBLE = 1e-10  # a responsibility below this leaves a unit's statistics unchanged
+_REACH = 40.0  # fit_grid leaves out units whose posterior is below e^-40 at every output
 
 
 @dataclasses.dataclass(frozen=True)
@@ -263,6 +264,12 @@ class NGnet:
         """log G_i(x) (1b) for a batch x~ (T, K) -> (T, M)."""
         return -0.5 * (self.input_dim * _LOG_2PI + self._log_det + self._mahalanobis(xt))
 
+    def _unit_weights(self, xt: np.ndarray) -> np.ndarray:
+        """N_i(x) (1c) for a batch x~ (T, K) -> (T, M), normalised in the log domain."""
+        log_g = self._log_gaussians(xt)
+        weights = np.exp(log_g - log_g.max(axis=1, keepdims=True))
+        return weights / weights.sum(axis=1, keepdims=True)
+
     def _log_output_density(self, y: np.ndarray, unit_outputs: np.ndarray) -> np.ndarray:
         """log Normal(y; W~_i x~, sigma_i^2 I), (T, M)."""
         return (self._log_output_residual(y, unit_outputs)
@@ -332,9 +339,9 @@ class NGnet:
         """Output (1a), y(x) = E[y | x], for a batch (T, N) -> (T, D)."""
         self._require_units()
         xt = self._augment(self._check_x(x))
-        log_g = self._log_gaussians(xt)
-        weights = np.exp(log_g - _logsumexp(log_g, axis=1))
-        return np.einsum("tm,tmd->td", weights, self._unit_outputs(xt))
+        # sum_i N_i(x) W~_i, then times x~: (T, D, K) -> (T, D)
+        mixed = self._unit_weights(xt) @ self._regressor.reshape(self.n_units, -1)
+        return np.einsum("tdk,tk->td", mixed.reshape(xt.shape[0], self.output_dim, self._k), xt)
 
     expected_output = predict
 
@@ -353,8 +360,7 @@ class NGnet:
         """y ~ P(y | x): a unit i ~ N_i(x), then y ~ Normal(W~_i x~, sigma_i^2 I); (T, D)."""
         self._require_units()
         xt = self._augment(self._check_x(x))
-        log_g = self._log_gaussians(xt)
-        weights = np.exp(log_g - _logsumexp(log_g, axis=1))
+        weights = self._unit_weights(xt)
         cumulative = np.cumsum(weights, axis=1)
         draws = rng.random((xt.shape[0], 1)) * cumulative[:, -1:]
         units = np.minimum((cumulative < draws).sum(axis=1), self.n_units - 1)
@@ -553,7 +559,7 @@ class NGnet:
 
     # ----------------------------------------------------------------- batch EM
     def fit(self, x, y, n_iter: int = 100, tol: float = 1e-8, weight=1.0,
-            anchor: float = 0.0) -> NGnet:
+            anchor: float = 0.0, memory: float = 0.0) -> NGnet:
         """Batch EM (3)-(5) from the current units: the reference for the on-line EM.
 
         The weighted means (5) replace the on-line statistics, so `partial_fit` can go on.
@@ -563,27 +569,108 @@ class NGnet:
         had before the fit (its sums rescaled to that count): a unit the data do not reach
         keeps what it was instead of being left without statistics, and every unit is pulled
         toward its old parameters by that many samples.
+        `memory` in [0, 1) keeps that fraction of every unit's old sums beside the new data:
+        fitted again and again, the units average their data with weights memory^age.
         """
         self._require_units()
         x = self._check_x(x)
         y = self._check_y(y, x.shape[0])
         weights = self._check_weights(weight, x.shape[0])
-        if anchor < 0:
-            raise ValueError(f"anchor must be >= 0; got {anchor!r}")
         features = self._features(self._augment(x), y) * weights[:, None]
-        prior = self._stats * (anchor / self.counts)[:, None]
-        prior_usage = self._usage * (anchor / self.counts)
-        weight_sum = weights.sum()
-        total = weight_sum + anchor * self.n_units
-        previous = -np.inf
-        for _ in range(n_iter):
-            log_joint = self.log_joint(x, y)  # E-step (3)
+
+        def e_step():
+            log_joint = self.log_joint(x, y)  # (3)
             log_norm = _logsumexp(log_joint, axis=1)
             posterior = np.exp(log_joint - log_norm)
-            self._stats = posterior.T @ features + prior  # (5), times T: the same ratios
-            self._usage = (weights @ posterior + prior_usage) / total
+            return posterior.T @ features, weights @ posterior, float(weights @ log_norm[:, 0])
+
+        return self._batch_em(e_step, float(weights.sum()), n_iter, tol, anchor, memory)
+
+    def fit_grid(self, x, grid, weight, n_iter: int = 100, tol: float = 1e-8,
+                 anchor: float = 0.0, memory: float = 0.0) -> NGnet:
+        """`fit` on the samples (x_t, y_j) of every input x_t (T, N) and every output y_j of
+        `grid` (J, D), sample (t, j) weighted by `weight` (T, J).
+
+        The same EM as `fit` on the T * J samples, computed once per input where they share
+        it (the unit weights, outputs and x~ x~' statistics): the actor's quadrature (18).
+        """
+        self._require_units()
+        x = self._check_x(x)
+        grid = np.asarray(grid, dtype=float).reshape(-1, self.output_dim)
+        rows, points = x.shape[0], grid.shape[0]
+        weights = np.asarray(weight, dtype=float)
+        if weights.shape != (rows, points):
+            raise ValueError(f"weight must have shape ({rows}, {points})")
+        weights = self._check_weights(weights.reshape(-1), rows * points).reshape(rows, points)
+        xt = self._augment(x)
+        outer = self._outer(xt)
+        grid_moments = np.stack((np.ones(points), *grid.T, (grid * grid).sum(axis=1)))
+
+        def e_step():
+            log_gate = self._log_norm - 0.5 * self._mahalanobis(xt, outer)  # (T, M)
+            outputs = self._unit_outputs(xt)  # (T, M, D)
+            units = self._units_in_reach(log_gate, outputs, grid)  # (T, U)
+            log_gate = np.take_along_axis(log_gate, units, axis=1)
+            outputs = np.take_along_axis(outputs, units[:, :, None], axis=1)
+            residual = ((grid[None, :, None, :] - outputs[:, None]) ** 2).sum(axis=3)
+            log_joint = log_gate[:, None, :] - 0.5 * residual / self._variance[units][:, None, :]
+            peak = log_joint.max(axis=2, keepdims=True)  # (3) for (T, J, U), in the log domain
+            joint = np.exp(log_joint - peak)
+            total = joint.sum(axis=2, keepdims=True)
+            responsibility = joint * (weights[:, :, None] / total)
+            # per input and unit, the sums over j of r_tji (1, y_j, |y_j|^2): (T, 2 + D, M)
+            moments = np.zeros((rows, grid_moments.shape[0], self.n_units))
+            np.put_along_axis(moments, units[:, None, :],
+                              np.einsum("cj,tju->tcu", grid_moments, responsibility), axis=2)
+            counts = moments[:, 0]
+            stats = np.concatenate((counts.T @ outer,
+                                    np.einsum("tdm,tk->mdk", moments[:, 1:-1], xt).reshape(
+                                        self.n_units, -1),
+                                    moments[:, -1].sum(axis=0)[:, None]), axis=1)
+            log_norm = peak[:, :, 0] + np.log(total[:, :, 0]) - math.log(self.n_units)
+            return stats, counts.sum(axis=0), float((weights * log_norm).sum())
+
+        return self._batch_em(e_step, float(weights.sum()), n_iter, tol, anchor, memory)
+
+    def _units_in_reach(self, log_gate: np.ndarray, outputs: np.ndarray,
+                        grid: np.ndarray) -> np.ndarray:
+        """For each input, the indices (T, U) of the U units of largest G_i(x) that include
+        every unit whose posterior can exceed e^-_REACH at some output of `grid`.
+
+        A unit's log joint is at most its log gate; the unit of largest gate has a log joint
+        of at least its gate less its largest residual term over the grid: units more than
+        _REACH below that bound are left out (their share rounds away beside 1).
+        """
+        rows = np.arange(log_gate.shape[0])
+        best = log_gate.argmax(axis=1)
+        worst_residual = ((grid[None, :, :] - outputs[rows, best][:, None, :]) ** 2).sum(
+            axis=2).max(axis=1)
+        floor = log_gate[rows, best] - 0.5 * worst_residual / self._variance[best]
+        reach = int((log_gate > (floor - _REACH)[:, None]).sum(axis=1).max())
+        if reach == self.n_units:
+            return np.broadcast_to(np.arange(self.n_units), log_gate.shape)
+        return np.argpartition(-log_gate, reach - 1, axis=1)[:, :reach]
+
+    def _batch_em(self, e_step, weight_sum: float, n_iter: int, tol: float,
+                  anchor: float, memory: float) -> NGnet:
+        """The EM iterations of `fit`: `e_step()` gives the weighted sums (5) of the samples,
+        their posteriors' weighted sums and the weighted log likelihood; see `fit` for
+        `anchor` and `memory`."""
+        if anchor < 0:
+            raise ValueError(f"anchor must be >= 0; got {anchor!r}")
+        if not 0 <= memory < 1:
+            raise ValueError(f"memory must be in [0, 1); got {memory!r}")
+        counts = self.counts
+        prior = self._stats * (anchor / counts + memory)[:, None]
+        prior_usage = self._usage * (anchor / counts) + memory * counts
+        total = weight_sum + anchor * self.n_units + memory * counts.sum()
+        previous = -np.inf
+        for _ in range(n_iter):
+            stats, usage, log_likelihood = e_step()  # E-step (3)
+            self._stats = stats + prior  # (5), times T: the same ratios
+            self._usage = (usage + prior_usage) / total
             self._m_step()  # M-step
-            likelihood = float(weights @ log_norm[:, 0]) / max(weight_sum, 1e-300)
+            likelihood = log_likelihood / max(weight_sum, 1e-300)
             if abs(likelihood - previous) <= tol * max(1.0, abs(likelihood)):
                 break
             previous = likelihood

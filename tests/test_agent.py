@@ -16,8 +16,8 @@ from suite.common import wrap_angle
 
 
 def spy(net, calls):
-    """Records every partial_fit and fit call of `net` (inputs, outputs, weight), then runs it
-    (the actor's on-line and batch updates see the same samples and weights)."""
+    """Records every partial_fit, fit and fit_grid call of `net` (inputs, outputs, weight),
+    then runs it (the actor's on-line and batch updates see the same samples and weights)."""
     original_partial, original_fit = net.partial_fit, net.fit
 
     def record(x, y, weight):
@@ -33,7 +33,14 @@ def spy(net, calls):
         record(x, y, weight)
         return original_fit(x, y, weight=weight, **kwargs)
 
-    net.partial_fit, net.fit = partial, fit
+    def fit_grid(x, grid, weight, **kwargs):  # recorded as its T * J samples
+        x, grid = np.atleast_2d(x), np.asarray(grid, float).reshape(-1, 1)
+        record(np.repeat(x, grid.shape[0], axis=0), np.tile(grid, (x.shape[0], 1)),
+               np.reshape(weight, -1))
+        return original_grid(x, grid, weight, **kwargs)
+
+    original_grid = net.fit_grid
+    net.partial_fit, net.fit, net.fit_grid = partial, fit, fit_grid
 
 
 def plain(config):

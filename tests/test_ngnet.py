@@ -1,5 +1,6 @@
 """NGnet and on-line EM, eq. (1)-(9), on their own: recovery, approximation, stability."""
 
+import copy
 import dataclasses
 
 import numpy as np
@@ -312,6 +313,31 @@ def test_weighted_batch_em_equals_batch_em_on_the_samples_repeated():
     np.testing.assert_allclose(weighted.means, plain.means, rtol=1e-8, atol=1e-10)
 
 
+def test_batch_em_on_a_grid_of_outputs_equals_batch_em_on_the_samples():
+    """fit_grid is fit on every (x_t, y_j), also where it leaves out units out of reach."""
+    rng = np.random.default_rng(7)
+    net = NGnet(2, 1, NGnetConfig(min_variance=0.5))
+    for centre in rng.uniform(-6, 6, (60, 2)):  # most units far from any one input
+        net.add_unit(centre, [rng.normal()], width=0.4, variance=1.0)
+    x = rng.uniform(-6, 6, (400, 2))
+    grid = np.linspace(-3, 3, 7)
+    weights = rng.uniform(0, 1, (400, 7)) * (rng.random((400, 7)) > 0.3)
+    reach = net._units_in_reach(net._log_norm - 0.5 * net._mahalanobis(net._augment(x)),
+                                net._unit_outputs(net._augment(x)), grid[:, None])
+    assert reach.shape[1] < net.n_units  # the shortcut is taken
+    on_grid = copy.deepcopy(net).fit_grid(x, grid, weights, n_iter=5, tol=0.0, anchor=2.0)
+    samples = copy.deepcopy(net).fit(np.repeat(x, 7, axis=0), np.tile(grid, 400)[:, None],
+                                     n_iter=5, tol=0.0, weight=weights.reshape(-1), anchor=2.0)
+    np.testing.assert_allclose(on_grid.regressors, samples.regressors, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(on_grid.variances, samples.variances, rtol=1e-9)
+    np.testing.assert_allclose(on_grid.means, samples.means, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(on_grid.usage, samples.usage, rtol=1e-9, atol=1e-12)
+    with pytest.raises(ValueError, match="weight"):
+        net.fit_grid(x, grid, weights[:, :3])
+    with pytest.raises(ValueError, match="weight"):
+        net.fit_grid(x, grid, -weights)
+
+
 def test_anchored_batch_em_keeps_a_unit_no_sample_reaches():
     net = started_net(NGnetConfig())
     net.add_unit([20.0, 20.0], [3.0], width=0.5, variance=0.5)
@@ -330,6 +356,26 @@ def test_anchored_batch_em_keeps_a_unit_no_sample_reaches():
         net.fit(x, y, anchor=-1.0)
     with pytest.raises(ValueError, match="weight"):
         net.fit(x, y, weight=-np.ones(20_000))
+
+
+def test_batch_em_memory_keeps_a_fraction_of_the_last_fit_as_weighted_samples():
+    """With one unit (posterior 1), fitting A then B with memory 0.5 is one fit of A and B,
+    A weighted 0.5."""
+    rng = np.random.default_rng(8)
+    a_x, b_x = rng.normal(0, 1, (300, 2)), rng.normal(1, 2, (200, 2))
+    a_y, b_y = a_x @ [[1.0], [2.0]] + 0.5, b_x @ [[-1.0], [0.5]]
+    one_unit = NGnet(2, 1, NGnetConfig())
+    one_unit.add_unit([0.0, 0.0], [0.0], width=1.0, variance=1.0)
+    twice = copy.deepcopy(one_unit).fit(a_x, a_y, n_iter=1)
+    twice.fit(b_x, b_y, n_iter=1, memory=0.5)
+    once = copy.deepcopy(one_unit).fit(
+        np.vstack([a_x, b_x]), np.vstack([a_y, b_y]), n_iter=1,
+        weight=np.r_[np.full(300, 0.5), np.ones(200)])
+    np.testing.assert_allclose(twice.regressors, once.regressors, rtol=1e-10)
+    np.testing.assert_allclose(twice.covariances, once.covariances, rtol=1e-10)
+    np.testing.assert_allclose(twice.variances, once.variances, rtol=1e-10)
+    with pytest.raises(ValueError, match="memory"):
+        twice.fit(b_x, b_y, memory=1.0)
 
 
 def test_produce_adds_units_only_at_samples_far_from_all_units():
