@@ -20,6 +20,8 @@ acrobot/balance` does the same on the acrobot.
 two policies read off the learned critic at each step, over the actor's quadrature grid of u:
 greedy (argmax Q) and the soft-max mean (the expectation the actor's target has): if these
 are solved long before the actor, the actor lags; if not, the critic is what is missing.
+Each cell: the success fraction of the 30 starts, H if hanging still succeeds, and the
+swing-up time from hanging still ("never" if it never stays up).
 
 `milestones`: for each pendulum soft-max run of an `emrl reproduce` folder, the first episode
 after which >= 90% of the 30 starts succeed, the first after which hanging still succeeds,
@@ -128,8 +130,9 @@ def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
         return (pi @ grid)[:, None]
 
     def cell(result):
-        return (f"{result.success_fraction:.2f} {'H' if result.hanging_success else '-'} "
-                f"{result.swingup_time:4.1f}s")
+        swingup = ("never" if math.isinf(result.swingup_time)
+                   else f"{result.swingup_time:4.1f}s")
+        return f"{result.success_fraction:.2f} {'H' if result.hanging_success else '-'} {swingup}"
 
     print("episode   actor              greedy Q           soft-max mean of Q")
     for number in range(1, episodes + 1):
