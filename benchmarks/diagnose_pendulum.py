@@ -26,8 +26,10 @@ swing-up time from hanging still ("never" if it never stays up).
 `milestones`: for each pendulum soft-max run of an `emrl reproduce` folder, the first episode
 after which >= 90% of the 30 starts succeed, the first after which hanging still succeeds,
 and the first after which both do (episodes to success): which condition comes last; then,
-over all the runs of the folders given, the median and quartiles of episodes to success as
-`emrl reproduce` computes them, and how many were solved.
+per variant (the runs' names without the seed, pooled over the folders given), the median and
+quartiles of episodes to success as `emrl reproduce` computes them, their sum, how many were
+solved, and how steady the runs end: the median success fraction after the last episode, how
+many end below 0.9, and the mean success fraction over the last 10 episodes.
 
 `fit`: how closely the saved actor's deterministic output follows its own target, the
 soft-max mean of the critic over the quadrature grid, at the critic's buffer states (the
@@ -40,6 +42,7 @@ iterations: what the network could represent.
 import argparse
 import math
 import pathlib
+import re
 
 import numpy as np
 
@@ -148,7 +151,7 @@ def milestones(folders: list[str]) -> None:
     if not runs:
         raise SystemExit(f"no pendulum soft-max runs under {', '.join(folders)} (runs/...)")
     print(f"{'run':<60} {'set >= 90%':>10} {'hanging':>8} {'solved':>7}")
-    solved_at = []
+    groups = {}  # runs by name without the seed: one entry per grid value
     for path in runs:
         rows = run.read_progress(path / "progress.csv")
 
@@ -156,14 +159,23 @@ def milestones(folders: list[str]) -> None:
             return next((row["episode"] for row in rows if test(row)), "never")
 
         solved = run.episodes_to_success(rows)
-        solved_at.append(math.inf if solved is None else solved)
+        success = [row["success_fraction"] for row in rows]
+        groups.setdefault(re.sub(r"-seed\d+$", "", path.name), []).append(
+            (math.inf if solved is None else solved, len(rows) + 1, success[-1],
+             np.mean(success[-10:])))
         print(f"{path.name:<60} {first(lambda r: r['success_fraction'] >= 0.9):>10} "
               f"{first(lambda r: r['hanging_success']):>8} "
               f"{'never' if solved is None else solved:>7}")
-    quartiles = [reproduce.order_statistic(solved_at, q) for q in (0.25, 0.5, 0.75)]
-    median, q1, q3 = (reproduce.format_episodes(quartiles[k]) for k in (1, 0, 2))
-    print(f"{len(runs)} runs: episodes to success median {median} (IQR {q1}-{q3}), solved "
-          f"{sum(math.isfinite(e) for e in solved_at)} / {len(runs)}")
+    for name, results in groups.items():
+        solved_at, never, final, last_ten = (np.array(column) for column in zip(*results))
+        quartiles = [reproduce.order_statistic(list(solved_at), q) for q in (0.25, 0.5, 0.75)]
+        median, q1, q3 = (reproduce.format_episodes(quartiles[k]) for k in (1, 0, 2))
+        print(f"{name}: {len(results)} runs, episodes to success median {median} (IQR "
+              f"{q1}-{q3}, sum {np.minimum(solved_at, never).sum():.0f}, never counted as the "
+              f"budget + 1), solved {np.isfinite(solved_at).sum()} / "
+              f"{len(results)}; success after the last episode: median {np.median(final):.2f},"
+              f" {(final < 0.9).sum()} below 0.9; mean over the last 10 episodes "
+              f"{last_ten.mean():.2f}")
 
 
 def fit(folder: str, iterations: int) -> None:

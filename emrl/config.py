@@ -69,10 +69,19 @@ class AgentConfig:
     # all 8/8 solved in 40 (emrl reproduce --seeds 8 --first-seed 20 / 0 --set ...):
     # seeds 20-27: online 16.5 (144); batch, min_variance 1.0: 10.5 (89); 0.3: 12.5 (117);
     # 3.0: 12 (99); actor_anchor 10 (min_variance 0.3): 15 (149); 0.5 (1.0): 12.5 (117).
-    # Seeds 0-7: online 12.5 (130); batch 1.0: 10 (89); 0.3: 9.5 (80) [here]
+    # Seeds 0-7: online 12.5 (130); batch 1.0: 10 (89); 0.3: 9.5 (80). Measured before
+    # NGnet.fit_grid (the same fit, other last bits): the default there gives 10.5 (101) /
+    # 11 (95) [here]
     actor_iterations: int = 3  # batch EM iterations of each fit, from the current units [here]
     actor_anchor: float = 2.0  # pseudo-samples of each unit's old parameters in it [here]
-    actor_memory: float = 0.0  # fraction of each unit's old sums kept in the next fit [here]
+    # actor_memory: the fraction of each unit's old sums kept in the next fit (units average
+    # their targets over ~1/(1 - memory) episodes). Steadier after the first success, slower
+    # to it: tuning seeds 20-27 / 0-7, median episodes to success (sum), mean success over
+    # the last 10 of 40 episodes: 0 (default) 10.5 (101), 0.84 / 11 (95), 0.89; 0.5: 13.5
+    # (121), 0.92 / -; 0.8: 18 (161), 0.98 / 15.5 (127), 0.94; all 8/8 solved (emrl reproduce
+    # --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors softmax --no-figures --grid
+    # actor_memory=0.0,0.5,0.8) [here]
+    actor_memory: float = 0.0
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
     # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
     actor_batch: int = 20  # samples per M-step of the on-line actor fit; 1 = step-wise [paper];
