@@ -99,7 +99,8 @@ def measure(domain: str, task: str, warmup: int, episodes: int,
     raw = raw_step_seconds(env, physics_steps)
     medians = {name: float(np.median(values)) for name, values in parts.items()}
     return {"medians": medians, "raw": raw, "control_steps": control_steps,
-            "physics_steps": physics_steps, "units": (agent.critic.n_units,
+            "physics_steps": physics_steps, "seconds": control_steps * env.control_timestep(),
+            "units": (agent.critic.n_units,
                                                       agent.actor.net.n_units)}
 
 
@@ -124,7 +125,8 @@ def main() -> None:
             parser.error(str(error))
         raw, medians = result["raw"], result["medians"]
         print(f"{domain}.{task}: {result['control_steps']} control steps "
-              f"({result['physics_steps']} mj_steps) a 7/10 s episode; units critic/actor "
+              f"({result['physics_steps']} mj_steps) a {result['seconds']:g} s episode; units "
+              f"critic/actor "
               f"{result['units'][0]}/{result['units'][1]}; raw mj_step loop {raw * 1e3:.2f} ms "
               f"({raw / result['physics_steps'] * 1e6:.2f} us a step)")
         for name, seconds in medians.items():

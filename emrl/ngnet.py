@@ -607,6 +607,7 @@ class NGnet:
         grid_moments = np.stack((np.ones(points), *grid.T, (grid * grid).sum(axis=1)))
 
         def e_step():
+            # log G_i(x) with the output Gaussian's constant: log P(x, y, i) at a zero residual
             log_gate = self._log_norm - 0.5 * self._mahalanobis(xt, outer)  # (T, M)
             outputs = self._unit_outputs(xt)  # (T, M, D)
             units = self._units_in_reach(log_gate, outputs, grid)  # (T, U)
@@ -634,8 +635,9 @@ class NGnet:
 
     def _units_in_reach(self, log_gate: np.ndarray, outputs: np.ndarray,
                         grid: np.ndarray) -> np.ndarray:
-        """For each input, the indices (T, U) of the U units of largest G_i(x) that include
-        every unit whose posterior can exceed e^-_REACH at some output of `grid`.
+        """For each input, the indices (T, U) of the U units of largest `log_gate` (the log
+        joint (2) at a zero residual, (T, M)) that include every unit whose posterior can
+        exceed e^-_REACH at some output of `grid`.
 
         A unit's log joint is at most its log gate; the unit of largest gate has a log joint
         of at least its gate less its largest residual term over the grid: units more than
