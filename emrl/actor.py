@@ -87,8 +87,6 @@ class SoftmaxActor(_NGnetActor):
         else:
             grid, pi = self.target_policy(states, critic)
             weights = pi.reshape(-1)
-            xs = np.repeat(inputs, grid.size, axis=0)
-            us = np.tile(grid, inputs.shape[0])[:, None]
             means = (pi @ grid)[:, None]
         effective = weights.sum() ** 2 / (weights**2).sum() / weights.size
         if cfg.actor_update == "batch":  # (18) by batch EM, the E-step weighted as in (22)
@@ -100,6 +98,9 @@ class SoftmaxActor(_NGnetActor):
                 self.net.fit_grid(inputs, grid, pi, n_iter=cfg.actor_iterations, tol=0.0,
                                   anchor=cfg.actor_anchor, memory=cfg.actor_memory)
             return {"actor_weight_ess": float(effective)}
+        if cfg.actor_fit == "quadrature":  # the samples (x, u_j), state by state
+            xs = np.repeat(inputs, grid.size, axis=0)
+            us = np.tile(grid, inputs.shape[0])[:, None]
         for _ in range(cfg.actor_sweeps):
             order = rng.permutation(weights.size)
             self.net.partial_fit(xs[order], us[order], weight=weights[order],  # (22)
