@@ -6,6 +6,7 @@
     python benchmarks/diagnose_pendulum.py critic [--episodes 30] [--seed 0] [--set K=V ...]
     python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER [REPRODUCE_FOLDER ...]
     python benchmarks/diagnose_pendulum.py fit RUN_FOLDER [--iterations 5]
+    python benchmarks/diagnose_pendulum.py upright [--episodes 14] [--seed 1] [--set K=V ...]
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
 start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome,
@@ -37,6 +38,13 @@ states it is fitted at): RMSE, the least-squares slope of output on target (1 = 
 amplitude), and the actor's exploration (the mean of sigma_i weighted by P(i|x)); beside it,
 the same network started afresh and fitted to the target means by `--iterations` batch EM
 iterations: what the network could represent.
+
+`upright`: training as usual; after each episode, from every third evaluation start (11 of
+31, hanging still first), the success fraction of the actor, of the greedy policy in the
+learned Q, and (from episode 5) of the greedy policy in R + gamma^hold V(x') with the true
+held dynamics and the learned V (9 values of u, each simulated for one hold): if the last
+fails too, V is what is wrong, not the model. Then V(q, 0) - V(0, 0) at q = -0.6 ... 0.6 rad
+and the actor's Omega(q, 0) there: the value and the policy across the upright.
 """
 
 import argparse
@@ -52,6 +60,7 @@ from emrl import evaluation, reproduce, run
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from suite import rollout
+from suite.common import wrap_angle
 
 _HORIZON = 300  # control steps of the oracle's returns
 
@@ -145,6 +154,49 @@ def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
         print(f"{number:>7}   " + "   ".join(f"{cell(r):<16}" for r in results), flush=True)
 
 
+def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
+    cfg = config_lib.with_overrides(config_lib.default_config("pendulum", "swingup"), overrides)
+    rng = np.random.default_rng(seed)
+    env = run.make_env(cfg, int(rng.integers(2**31)))
+    agent = Agent(cfg, env.physics.torque_limit())
+    eval_env = suite.load("pendulum", "swingup")
+    grid = np.linspace(-agent.torque_limit, agent.torque_limit, cfg.quadrature_points)
+
+    def greedy(states):
+        grid_u, pi = agent.actor.target_policy(states, agent.critic)
+        return grid_u[np.argmax(pi, axis=1)][:, None]
+
+    def true_model_greedy(observations):  # each u held for one hold on the real pendulum
+        x = np.repeat(observations, grid.size, axis=0)
+        actions = np.tile(grid, observations.shape[0])[:, None]
+        out = rollout.batch_rollout(eval_env, lambda _: actions, x[:, :1], x[:, 1:], cfg.hold)
+        reward = out["rewards"] @ cfg.gamma ** np.arange(cfg.hold)
+        following = rollout.observation_vector(wrap_angle(out["qpos"][:, -1]),
+                                               out["qvel"][:, -1])
+        q = reward + cfg.gamma**cfg.hold * agent.critic.value(following)
+        return grid[np.argmax(q.reshape(observations.shape[0], grid.size), axis=1)][:, None]
+
+    qpos, qvel = evaluation.initial_states(eval_env, "pendulum")
+    qpos, qvel = qpos[::3], qvel[::3]
+    final = int(round(evaluation.FINAL_SECONDS / eval_env.control_timestep()))
+    steps = rollout.episode_steps(eval_env)
+    line = np.stack([np.linspace(-0.6, 0.6, 7), np.zeros(7)], axis=1)
+
+    def success(policy):
+        out = rollout.batch_rollout(eval_env, policy, qpos, qvel, steps)
+        return evaluation.rollout_success("pendulum", out["qpos"], out["qvel"], final).mean()
+
+    print(f"episode  actor greedy true-model   V(q, 0) - V(0, 0) at q = -0.6 ... 0.6 rad"
+          f"{'':<12}Omega(q, 0)")
+    for number in range(1, episodes + 1):
+        agent.learn_episode(run.run_episode(env, agent, rng), rng)
+        true_model = f"{success(true_model_greedy):.2f}" if number >= 5 else "-"
+        value = agent.critic.value(line) - agent.critic.value(np.zeros((1, 2)))[0]
+        print(f"{number:>7}  {success(agent.deterministic_policy):5.2f} {success(greedy):6.2f} "
+              f"{true_model:>10}   " + " ".join(f"{v:+6.1f}" for v in value) + "   "
+              + " ".join(f"{u:+4.1f}" for u in agent.actor.deterministic(line)), flush=True)
+
+
 def milestones(folders: list[str]) -> None:
     runs = [path for folder in folders
             for path in sorted(pathlib.Path(folder).glob("runs/pendulum-swingup-softmax-*"))]
@@ -217,6 +269,10 @@ def main() -> None:
     critic_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     milestones_parser = commands.add_parser("milestones")
     milestones_parser.add_argument("folders", nargs="+")
+    upright_parser = commands.add_parser("upright")
+    upright_parser.add_argument("--episodes", type=int, default=14)
+    upright_parser.add_argument("--seed", type=int, default=1)
+    upright_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     fit_parser = commands.add_parser("fit")
     fit_parser.add_argument("run")
     fit_parser.add_argument("--iterations", type=int, default=5)
@@ -228,6 +284,8 @@ def main() -> None:
             milestones(args.folders)
         elif args.command == "fit":
             fit(args.run, args.iterations)
+        elif args.command == "upright":
+            upright(args.episodes, args.seed, config_lib.parse_overrides(args.set))
         elif args.command == "oracle":
             oracle(args.episodes, args.seed, config_lib.parse_overrides(args.set), args.task)
         else:
