@@ -126,16 +126,27 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str) -> None:
               f"{result.mean_return:.0f}", flush=True)
 
 
-def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
+def _pendulum_training(seed: int, overrides: dict):
+    """A fresh default learner on the pendulum as `emrl train` starts it: (config, generator,
+    training env, agent, evaluation env)."""
     cfg = config_lib.with_overrides(config_lib.default_config("pendulum", "swingup"), overrides)
     rng = np.random.default_rng(seed)
     env = run.make_env(cfg, int(rng.integers(2**31)))
-    agent = Agent(cfg, env.physics.torque_limit())
-    eval_env = suite.load("pendulum", "swingup")
+    return cfg, rng, env, Agent(cfg, env.physics.torque_limit()), suite.load("pendulum",
+                                                                             "swingup")
 
-    def greedy(states):  # the largest pi is the largest Q
+
+def _greedy_in_q(agent: Agent):
+    """The policy argmax_u Q(x, u) over the actor's quadrature grid (largest pi = largest Q)."""
+    def greedy(states):
         grid, pi = agent.actor.target_policy(states, agent.critic)
         return grid[np.argmax(pi, axis=1)][:, None]
+    return greedy
+
+
+def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
+    _, rng, env, agent, eval_env = _pendulum_training(seed, overrides)
+    greedy = _greedy_in_q(agent)
 
     def softmax_mean(states):
         grid, pi = agent.actor.target_policy(states, agent.critic)
@@ -155,16 +166,9 @@ def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
 
 
 def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
-    cfg = config_lib.with_overrides(config_lib.default_config("pendulum", "swingup"), overrides)
-    rng = np.random.default_rng(seed)
-    env = run.make_env(cfg, int(rng.integers(2**31)))
-    agent = Agent(cfg, env.physics.torque_limit())
-    eval_env = suite.load("pendulum", "swingup")
+    cfg, rng, env, agent, eval_env = _pendulum_training(seed, overrides)
+    greedy = _greedy_in_q(agent)
     grid = np.linspace(-agent.torque_limit, agent.torque_limit, cfg.quadrature_points)
-
-    def greedy(states):
-        grid_u, pi = agent.actor.target_policy(states, agent.critic)
-        return grid_u[np.argmax(pi, axis=1)][:, None]
 
     def true_model_greedy(observations):  # each u held for one hold on the real pendulum
         x = np.repeat(observations, grid.size, axis=0)

@@ -100,8 +100,7 @@ def measure(domain: str, task: str, warmup: int, episodes: int,
     medians = {name: float(np.median(values)) for name, values in parts.items()}
     return {"medians": medians, "raw": raw, "control_steps": control_steps,
             "physics_steps": physics_steps, "seconds": control_steps * env.control_timestep(),
-            "units": (agent.critic.n_units,
-                                                      agent.actor.net.n_units)}
+            "units": (agent.critic.n_units, agent.actor.net.n_units)}
 
 
 def main() -> None:
@@ -126,8 +125,8 @@ def main() -> None:
         raw, medians = result["raw"], result["medians"]
         print(f"{domain}.{task}: {result['control_steps']} control steps "
               f"({result['physics_steps']} mj_steps) a {result['seconds']:g} s episode; units "
-              f"critic/actor "
-              f"{result['units'][0]}/{result['units'][1]}; raw mj_step loop {raw * 1e3:.2f} ms "
+              f"critic/actor {result['units'][0]}/{result['units'][1]}; raw mj_step loop "
+              f"{raw * 1e3:.2f} ms "
               f"({raw / result['physics_steps'] * 1e6:.2f} us a step)")
         for name, seconds in medians.items():
             print(f"  {name:<17} {seconds:8.3f} s   {seconds / raw:8.0f} x the raw loop")
