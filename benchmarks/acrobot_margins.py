@@ -1,0 +1,119 @@
+"""How exact must a balancing policy of the acrobot be? The LQR perturbed, and fitted by NGnets.
+
+    python benchmarks/acrobot_margins.py [--states 2000] [--iterations 20] [--seed 0]
+
+Each policy is evaluated as the learner is, on the task's 30 fixed starts (balanced: both links
+within 0.2 rad of the upright for the last 2 s of 10 s; `emrl.evaluation`):
+- the LQR of suite.controllers (saturated at the torque limit), scaled by a factor, with one
+  of its four gains changed by a factor, with a constant bias or white noise added to u;
+- an NGnet of the actor's config (the default's, and one of a single linear unit) fitted to
+  the LQR's torque by `--iterations` batch EM iterations at `--states` states that the LQR
+  itself visits from the task's starts with N(0, 2^2) N m noise (its output RMSE at other such
+  states beside it).
+If the LQR fails once one gain moves by 20%, a balancing policy must get the gains' combination
+right to better than that, and an actor fitted to a soft-max target must too.
+"""
+
+import argparse
+import dataclasses
+
+import numpy as np
+
+import suite
+from emrl import config as config_lib
+from emrl import evaluation
+from emrl.features import StateFeatures
+from emrl.ngnet import NGnet
+from suite import rollout
+from suite.controllers import AcrobotLQR
+
+_GAINS = ("q1", "q2", "q1dot", "q2dot")
+_VISIT_STEPS = 300  # 3 s rollouts of the noisy LQR for the fit's states
+
+
+def perturbed_policies(lqr: AcrobotLQR, rng: np.random.Generator) -> dict:
+    """The LQR and its perturbations, by name."""
+    umax = lqr.umax
+
+    def linear(gain):
+        return lambda observations: np.clip(-(observations @ gain.T), -umax, umax)
+
+    policies = {"LQR": lqr.batch}
+    for factor in (0.5, 0.8, 1.2, 2.0):
+        policies[f"LQR x {factor:g}"] = linear(factor * lqr.gain)
+    for k, name in enumerate(_GAINS):
+        for factor in (0.9, 1.1, 0.8, 1.2):
+            gain = lqr.gain.copy()
+            gain[0, k] *= factor
+            policies[f"gain of {name} x {factor:g}"] = linear(gain)
+    for bias in (0.5, 2.0):
+        policies[f"LQR + {bias:g} N m"] = lambda o, b=bias: np.clip(lqr.batch(o) + b, -umax, umax)
+    for sigma in (1.0, 3.0):
+        policies[f"LQR + N(0, {sigma:g}^2) N m"] = lambda o, s=sigma: np.clip(
+            lqr.batch(o) + s * rng.standard_normal((o.shape[0], 1)), -umax, umax)
+    return policies
+
+
+def visited_states(env, lqr: AcrobotLQR, starts: int, rng: np.random.Generator) -> np.ndarray:
+    """States (N, 4) of the LQR plus N(0, 2^2) N m noise, from the task's start distribution."""
+    angle = env.task.initial_angle
+    qpos0 = rng.uniform(-angle, angle, (starts, 2))
+
+    def noisy(observations):
+        return lqr.batch(observations) + 2.0 * rng.standard_normal((observations.shape[0], 1))
+
+    out = rollout.batch_rollout(env, noisy, qpos0, np.zeros_like(qpos0), _VISIT_STEPS)
+    return np.concatenate([out["qpos"][:, :-1], out["qvel"][:, :-1]], axis=2).reshape(-1, 4)
+
+
+def fitted_policy(net_config, features: StateFeatures, train: np.ndarray, targets: np.ndarray,
+                  iterations: int, umax: float):
+    """An NGnet fitted to (features(train), targets) by batch EM; the clipped policy."""
+    net = NGnet(features.dim, 1, net_config)
+    inputs = features(train)
+    net.produce(inputs, targets)
+    net.fit(inputs, targets, n_iter=iterations, tol=0.0)
+    return net, lambda observations: np.clip(net.predict(features(observations)), -umax, umax)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--states", type=int, default=2000)
+    parser.add_argument("--iterations", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    if args.states < 10 or args.iterations < 1:
+        parser.error("--states must be >= 10 and --iterations >= 1")
+    rng = np.random.default_rng(args.seed)
+    env = suite.load("acrobot", "balance")
+    lqr = AcrobotLQR(env)
+    print("LQR gains (N m per rad, per rad/s): "
+          + ", ".join(f"{n} {g:.1f}" for n, g in zip(_GAINS, lqr.gain[0])))
+    print(f"{'policy':<34} {'balanced':>9} {'return':>7}")
+
+    def report(name, policy, extra=""):
+        result = evaluation.evaluate(env, "acrobot", policy)
+        balanced = int(round(result.success_fraction * evaluation.N_STATES))
+        print(f"{name:<34} {balanced:>4} / {evaluation.N_STATES} {result.mean_return:>7.0f}"
+              f"{extra}", flush=True)
+
+    for name, policy in perturbed_policies(lqr, rng).items():
+        report(name, policy)
+    states = visited_states(env, lqr, 40, rng)
+    order = rng.permutation(states.shape[0])
+    train, test = states[order[:args.states]], states[order[args.states:][:1000]]
+    config = config_lib.default_config("acrobot", "balance")
+    features = StateFeatures(config.state_scale, config.periodic_inputs)
+    nets = {"actor NGnet (default config)": config.actor_net,
+            "one linear unit": dataclasses.replace(config.actor_net, init_width=100.0,
+                                                   max_units=1)}
+    for name, net_config in nets.items():
+        net, policy = fitted_policy(net_config, features, train, lqr.batch(train),
+                                    args.iterations, lqr.umax)
+        rmse = np.sqrt(np.mean((policy(test) - lqr.batch(test)) ** 2))
+        report(f"{name}, fitted", policy, f"   {net.n_units} units, RMSE {rmse:.2f} N m "
+               f"(LQR's std {lqr.batch(test).std():.2f})")
+
+
+if __name__ == "__main__":
+    main()
