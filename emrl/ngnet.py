@@ -664,7 +664,7 @@ class NGnet:
             raise ValueError(f"memory must be in [0, 1); got {memory!r}")
         counts = self.counts
         prior = self._stats * (anchor / counts + memory)[:, None]
-        prior_usage = self._usage * (anchor / counts) + memory * counts
+        prior_usage = anchor + memory * counts  # the pseudo-samples' posteriors (1 each)
         total = weight_sum + anchor * self.n_units + memory * counts.sum()
         previous = -np.inf
         for _ in range(n_iter):

@@ -374,6 +374,8 @@ def test_batch_em_memory_keeps_a_fraction_of_the_last_fit_as_weighted_samples():
     np.testing.assert_allclose(twice.regressors, once.regressors, rtol=1e-10)
     np.testing.assert_allclose(twice.covariances, once.covariances, rtol=1e-10)
     np.testing.assert_allclose(twice.variances, once.variances, rtol=1e-10)
+    anchored = copy.deepcopy(twice).fit(b_x, b_y, n_iter=1, anchor=2.0, memory=0.5)
+    np.testing.assert_allclose(anchored.usage, [1.0], rtol=1e-12)  # every sample is its own
     with pytest.raises(ValueError, match="memory"):
         twice.fit(b_x, b_y, memory=1.0)
 
