@@ -55,6 +55,12 @@ class Agent:
         """The deterministic actor Omega(x) for a batch of states, (T, 1)."""
         return self.actor.deterministic(states)[:, None]
 
+    def value(self, states: np.ndarray) -> np.ndarray:
+        """The critic's value of states (T,): its V net, or Q(x, Omega(x)) for a Q critic."""
+        if self.critic.v_net is not None:
+            return self.critic.value(states)
+        return self.critic.q(states, self.actor.deterministic(states))
+
     def critic_step(self, state, action, reward, discount, next_state) -> None:
         """On-line critic learning at one decision step (III-D 1-3), target (13)."""
         self.critic.step(state, action, reward, discount, next_state, self.actor.deterministic)

@@ -56,3 +56,35 @@ def seed_curves(curves: dict[str, list[list[dict]]], path, title: str = "") -> p
     if title:
         ax_return.set_title(title)
     return save_figure(figure, path)
+
+
+def state_maps(xs: np.ndarray, ys: np.ndarray, value: np.ndarray, torque: np.ndarray, path,
+               labels: tuple[str, str], torque_limit: float, trajectory: np.ndarray | None = None,
+               title: str = "") -> pathlib.Path:
+    """The critic's value and the actor's torque over a state-space slice, side by side.
+
+    `value` and `torque` are (len(ys), len(xs)); `trajectory` (N, 2), drawn on both, is a
+    path in the same two coordinates.
+    """
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    extent = (xs[0], xs[-1], ys[0], ys[-1])
+    panels = ((axes[0], value, "viridis", None, "critic's value V(x)"),
+              (axes[1], torque, "coolwarm", (-torque_limit, torque_limit),
+               "deterministic actor's torque (N m)"))
+    for axis, field, colours, limits, name in panels:
+        vmin, vmax = limits if limits else (None, None)
+        image = axis.imshow(field, origin="lower", extent=extent, aspect="auto", cmap=colours,
+                            vmin=vmin, vmax=vmax, interpolation="nearest")
+        figure.colorbar(image, ax=axis, label=name)
+        if trajectory is not None:
+            axis.plot(trajectory[:, 0], trajectory[:, 1], "k.", ms=1.5,
+                      label="the policy's episode of timeseries.png")
+        axis.set_xlim(xs[0], xs[-1])
+        axis.set_ylim(ys[0], ys[-1])
+        axis.set_xlabel(labels[0])
+    axes[0].set_ylabel(labels[1])
+    if trajectory is not None:
+        axes[0].legend(loc="upper left", fontsize=8, markerscale=6)
+    if title:
+        figure.suptitle(title)
+    return save_figure(figure, path)

@@ -2,7 +2,8 @@
 
 A run folder holds `config.json` (resolved config, seed, versions), `progress.csv` (one row
 per episode), `agent.npz` (the agent after the last episode, written atomically) and, at the
-end, the learned policy's video, stroboscopes, time series and the learning curve.
+end, the learned policy's video, stroboscopes, time series, the learning curve, and maps of
+the critic's value and the actor's torque over the state plane.
 """
 
 from __future__ import annotations
@@ -31,7 +32,15 @@ PROGRESS_FIELDS = (
     "critic_mc_correlation", "critic_mc_rmse", "actor_weight_ess", "wall_time")
 CHECKPOINT_FILES = ("config.json", "progress.csv", "agent.npz")  # a run's state, agent last
 RUN_FILES = CHECKPOINT_FILES + ("policy.mp4", "strobe.png", "strobe-ghosts.png",
-                                "timeseries.png", "learning_curve.png")
+                                "timeseries.png", "learning_curve.png", "value_policy.png")
+# The state-space slice of value_policy.png, per domain: the two state components on its axes
+# (index, low, high, label); the others are held at 0.
+MAP_AXES = {
+    "pendulum": ((0, -np.pi, np.pi, "angle q (rad; 0 upright, +-pi hanging)"),
+                 (1, -8.0, 8.0, "angular velocity (rad/s)")),
+    "acrobot": ((0, -0.6, 0.6, "shoulder angle q1 (rad, from upright)"),
+                (1, -1.2, 1.2, "elbow angle q2 (rad), velocities 0")),
+}
 AGENT_FORMAT_VERSION = 1
 AGENT_KIND = "emrl.agent"
 
@@ -307,8 +316,22 @@ def _rollout_from_current(env, agent: Agent) -> rollout.Trajectory:
                               out["rewards"][0])
 
 
+def state_maps(agent: Agent, domain: str, points: int = 101) -> tuple[np.ndarray, ...]:
+    """The critic's value and the deterministic torque on the slice MAP_AXES[domain]:
+    (xs, ys, value (len(ys), len(xs)), torque)."""
+    (i, x_low, x_high, _), (j, y_low, y_high, _) = MAP_AXES[domain]
+    xs, ys = np.linspace(x_low, x_high, points), np.linspace(y_low, y_high, points)
+    grid_x, grid_y = np.meshgrid(xs, ys)
+    states = np.zeros((grid_x.size, len(agent.config.state_scale)))
+    states[:, i], states[:, j] = grid_x.ravel(), grid_y.ravel()
+    shape = grid_x.shape
+    return (xs, ys, agent.value(states).reshape(shape),
+            agent.deterministic_policy(states)[:, 0].reshape(shape))
+
+
 def write_run_media(out: pathlib.Path, agent: Agent, rows: list[dict]) -> list[pathlib.Path]:
-    """The learned policy's video, stroboscopes and time series, and the learning curve."""
+    """The learned policy's video, stroboscopes and time series, the learning curve, and the
+    value and policy maps."""
     from emrl import media, plots
 
     cfg = agent.config
@@ -319,5 +342,10 @@ def write_run_media(out: pathlib.Path, agent: Agent, rows: list[dict]) -> list[p
                                 strobe=out / "strobe.png", plot=out / "timeseries.png")
     written.append(plots.learning_curve(rows, out / "learning_curve.png", title=f"{cfg.domain}."
                                         f"{cfg.task}, {cfg.actor} actor, {cfg.critic} critic"))
+    (i, *_, x_label), (j, *_, y_label) = MAP_AXES[cfg.domain]
+    path = rollout.observation_vector(trajectory.qpos, trajectory.qvel)[:, [i, j]]
+    written.append(plots.state_maps(*state_maps(agent, cfg.domain), out / "value_policy.png",
+                                    (x_label, y_label), agent.torque_limit, trajectory=path,
+                                    title=title))
     return written
 

@@ -8,6 +8,8 @@ import pytest
 import emrl
 import suite
 from emrl import cli, run
+from emrl.agent import Agent
+from emrl.config import default_config
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +42,25 @@ def test_load_agent_acts_like_the_trained_deterministic_actor(pendulum_run):
         state = run.observation_vector(time_step.observation)
         assert action[0] == loaded.agent.actor.deterministic(state[None])[0]
         time_step = env.step(action)
+
+
+def test_state_maps_hold_the_critics_value_and_the_actors_torque(pendulum_run):
+    agent = emrl.load_agent(pendulum_run).agent
+    xs, ys, value, torque = run.state_maps(agent, "pendulum", points=11)
+    assert xs[0] == -np.pi and ys[-1] == 8.0 and value.shape == torque.shape == (11, 11)
+    state = np.array([[xs[3], ys[7]]])  # row = velocity, column = angle
+    assert value[7, 3] == pytest.approx(agent.critic.value(state)[0], rel=1e-12)
+    assert torque[7, 3] == pytest.approx(agent.actor.deterministic(state)[0], rel=1e-12)
+    assert value.std() > 0  # a trained critic is not flat
+
+
+def test_the_value_of_a_q_critic_is_q_at_the_deterministic_action():
+    config = default_config("pendulum", "swingup", critic="faithful")
+    agent = Agent(config, torque_limit=5.0)
+    states = np.array([[0.1, 0.0], [-2.0, 1.0], [3.0, -4.0]])
+    agent.critic.q_net.add_unit(np.zeros(3), [2.0], width=1.0)
+    omega = agent.actor.deterministic(states)
+    np.testing.assert_array_equal(agent.value(states), agent.critic.q(states, omega))
 
 
 def test_evaluate_prints_the_success_figures(pendulum_run, capsys):
