@@ -33,6 +33,8 @@ class AgentConfig:
     hold: int = 10  # steps each sampled action is held; 1 = faithful [here, notes]
     trace_lambda: float = 0.95  # lambda of the lambda-return critic targets; 0 = (13) [here]
     replay_sweeps: int = 3  # passes of the critic over the saved episode; 0 = none [here]
+    value_replay: int = 0  # V + A / V + model forms: passes of V over the buffer's decision
+    # transitions toward R + gamma^k V(x') after the episode's lambda-return passes [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
@@ -133,6 +135,7 @@ class AgentConfig:
             "hold": isinstance(self.hold, int) and self.hold >= 1,
             "trace_lambda": 0 <= self.trace_lambda <= 1,
             "replay_sweeps": isinstance(self.replay_sweeps, int) and self.replay_sweeps >= 0,
+            "value_replay": isinstance(self.value_replay, int) and self.value_replay >= 0,
             "model_sweeps": isinstance(self.model_sweeps, int) and self.model_sweeps >= 0,
             "model_batch": isinstance(self.model_batch, int) and self.model_batch >= 1,
             "model_depth": isinstance(self.model_depth, int) and self.model_depth >= 1,

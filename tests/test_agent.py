@@ -271,6 +271,35 @@ def test_model_depth_looks_ahead_with_the_actor_on_the_model_then_reads_v():
         dataclasses.replace(config, advantage_model=False)
 
 
+def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
+    config = with_overrides(default_config("pendulum", "swingup"), {"value_replay": "2"})
+    critic = Critic(config, 5.0)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(2)})
+    rng = np.random.default_rng(2)
+    checked = []
+    original = critic.v_net.partial_fit
+
+    def checking(x, y, weight=1.0, manage_units=True, batch_size=1):
+        s = critic.state_scale.size
+        if len(x) == len(critic.buffer):  # a pass over the buffer: targets with V as it is now
+            buffer = critic.buffer
+            targets = buffer[:, s + 1] + buffer[:, s + 2] * critic.value(buffer[:, s + 3:])
+            order = np.lexsort(np.asarray(x).T)
+            expected = critic.features(buffer[:, :s])
+            np.testing.assert_array_equal(np.asarray(x)[order], expected[np.lexsort(expected.T)])
+            np.testing.assert_allclose(np.sort(np.ravel(y)), np.sort(targets), rtol=1e-12)
+            checked.append(batch_size)
+        return original(x, y, weight=weight, manage_units=manage_units, batch_size=batch_size)
+
+    critic.v_net.partial_fit = checking
+    for _ in range(2):
+        critic.replay(run.run_episode(env, _RandomActor(config, rng), rng).arrays(),
+                      lambda states: np.zeros(len(states)), rng)
+    assert checked == [config.replay_batch] * 4  # two passes an episode
+    with pytest.raises(ValueError, match="value_replay"):
+        dataclasses.replace(config, value_replay=-1)
+
+
 class _RandomActor:
     """Uniform random torques, held: what run_episode needs of an agent."""
 
