@@ -33,8 +33,14 @@ class AgentConfig:
     hold: int = 10  # steps each sampled action is held; 1 = faithful [here, notes]
     trace_lambda: float = 0.95  # lambda of the lambda-return critic targets; 0 = (13) [here]
     replay_sweeps: int = 3  # passes of the critic over the saved episode; 0 = none [here]
-    value_replay: int = 0  # V + A / V + model forms: passes of V over the buffer's decision
-    # transitions toward R + gamma^k V(x') after the episode's lambda-return passes [here]
+    value_replay: int = 3  # V + A / V + model forms: passes of V over the buffer's decision
+    # transitions toward R + gamma^k V(x') after the episode's lambda-return passes. V had
+    # followed the last episode's returns only and lost its shape across the upright after
+    # the first success (the dips). Pendulum, tuning seeds 20-27 / 0-7, median episodes to
+    # success (sum), mean success over the last 10 of 40 episodes, all 8/8 solved: 0: 10.5
+    # (101), 0.84 / 11 (95), 0.89; 1: 14 (115), 0.86 / -; 3: 11 (97), 0.95 / 11.5 (113), 0.93
+    # (emrl reproduce --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors softmax
+    # --no-figures --grid value_replay=1,3) [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
@@ -195,7 +201,7 @@ class AgentConfig:
 
 # Options whose default is not the behaviour from before they existed: a config written then
 # (a run folder's config.json, an agent.npz) lacks the key and ran with this value.
-_BEFORE_OPTION = {"actor_update": "online"}
+_BEFORE_OPTION = {"actor_update": "online", "value_replay": 0}
 # The actor fit of the faithful critic and the gradient actor: the on-line EM, no exploration
 # floor, as before the batch fit (the gradient actor's net is deterministic).
 _ONLINE_ACTOR = dict(actor_update="online",
@@ -205,7 +211,8 @@ _ONLINE_ACTOR = dict(actor_update="online",
 def _faithful(config: AgentConfig) -> AgentConfig:
     """The paper's critic as written: one-step target (13), on-line only, no hold."""
     return dataclasses.replace(config, critic="faithful", hold=1, trace_lambda=0.0,
-                               replay_sweeps=0, online_critic=True, advantage_critic=False,
+                               replay_sweeps=0, value_replay=0, online_critic=True,
+                               advantage_critic=False,
                                actor_fit="importance", replay_batch=1, actor_batch=1,
                                advantage_model=False, actor_replay=0, periodic_inputs=False,
                                train_init="default", **_ONLINE_ACTOR)
