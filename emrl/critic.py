@@ -184,7 +184,8 @@ class Critic:
         `advantage_buffer` decision transitions of all episodes, toward the one-step
         advantage with the current V (valid whichever policy produced the transition).
         V + model form: V as in the V + A form; the model makes `model_sweeps` passes over
-        the buffer, in mini-batches of `model_batch`.
+        the buffer, in mini-batches of `model_batch`. Both V forms: then `value_replay`
+        passes of V over the buffer's transitions toward R + gamma^k V(x').
         """
         cfg = self.config
         states, next_states = data["states"][:-1], data["states"][1:]
