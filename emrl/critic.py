@@ -230,11 +230,10 @@ class Critic:
                 advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
                 self.q_net.partial_fit(inputs[order], advantage[order, None],
                                        batch_size=cfg.replay_batch)
-        b_scaled = self.features(b_states) if cfg.value_replay else None
         for _ in range(cfg.value_replay):  # V over the buffer: one-step targets, as (13)
             order = rng.permutation(b_rewards.size)
             targets = b_rewards + b_discounts * self.value(b_next)
-            self.v_net.partial_fit(b_scaled[order], targets[order, None],
+            self.v_net.partial_fit(inputs[order, :-1], targets[order, None],  # x's features
                                    batch_size=cfg.replay_batch)
 
     # ----------------------------------------------------------------- files
