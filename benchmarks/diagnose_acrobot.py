@@ -67,7 +67,8 @@ def lqr_value(env, lqr, observations, gamma):
 
 def lookahead(env, value, grid, hold, gamma, lqr, depth):
     """The greedy policy in R(x, u) + gamma^hold value(x') with the true held dynamics; with
-    `depth` > 1 the LQR acts for the holds after u before `value` is read."""
+    `depth` > 1 the LQR acts for the holds after u before `value` is read (`lqr` is used only
+    then). Any hinge-joint task of the suite."""
     def policy(observations):
         batch, points = observations.shape[0], grid.size
         qpos, qvel = split(np.repeat(observations, points, axis=0))

@@ -60,7 +60,8 @@ from emrl import evaluation, reproduce, run
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from suite import rollout
-from suite.common import wrap_angle
+
+from diagnose_acrobot import lookahead  # the script beside this one
 
 _HORIZON = 300  # control steps of the oracle's returns
 
@@ -169,17 +170,9 @@ def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
     cfg, rng, env, agent, eval_env = _pendulum_training(seed, overrides)
     greedy = _greedy_in_q(agent)
     grid = np.linspace(-agent.torque_limit, agent.torque_limit, cfg.quadrature_points)
-
-    def true_model_greedy(observations):  # each u held for one hold on the real pendulum
-        x = np.repeat(observations, grid.size, axis=0)
-        actions = np.tile(grid, observations.shape[0])[:, None]
-        out = rollout.batch_rollout(eval_env, lambda _: actions, x[:, :1], x[:, 1:], cfg.hold)
-        reward = out["rewards"] @ cfg.gamma ** np.arange(cfg.hold)
-        following = rollout.observation_vector(wrap_angle(out["qpos"][:, -1]),
-                                               out["qvel"][:, -1])
-        q = reward + cfg.gamma**cfg.hold * agent.critic.value(following)
-        return grid[np.argmax(q.reshape(observations.shape[0], grid.size), axis=1)][:, None]
-
+    # each u held for one hold on the real pendulum, then the learned V
+    true_model_greedy = lookahead(eval_env, agent.critic.value, grid, cfg.hold, cfg.gamma,
+                                  lqr=None, depth=1)
     qpos, qvel = evaluation.initial_states(eval_env, "pendulum")
     qpos, qvel = qpos[::3], qvel[::3]
     final = int(round(evaluation.FINAL_SECONDS / eval_env.control_timestep()))
