@@ -83,14 +83,14 @@ class AgentConfig:
     # 11 (95) [here]
     actor_iterations: int = 3  # batch EM iterations of each fit, from the current units [here]
     actor_anchor: float = 2.0  # pseudo-samples of each unit's old parameters in it [here]
-    # actor_memory: the fraction of each unit's old sums kept in the next fit (units average
-    # their targets over ~1/(1 - memory) episodes). Steadier after the first success, slower
-    # to it: tuning seeds 20-27 / 0-7, median episodes to success (sum), mean success over
-    # the last 10 of 40 episodes: 0 (default) 10.5 (101), 0.84 / 11 (95), 0.89; 0.5: 13.5
-    # (121), 0.92 / -; 0.8: 18 (161), 0.98 / 15.5 (127), 0.94; all 8/8 solved (emrl reproduce
-    # --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors softmax --no-figures --grid
-    # actor_memory=0.0,0.5,0.8) [here]
-    actor_memory: float = 0.0
+    actor_memory: float = 0.8  # the fraction of each unit's old sums kept in the next fit
+    # (units average their targets over ~1/(1 - memory) episodes): steadier after the first
+    # success. Pendulum, tuning seeds 20-27 / 0-7, median episodes to success (sum), mean
+    # success over the last 10 of 40 episodes, all 8/8 solved (emrl reproduce --seeds 8
+    # --first-seed 20 --tasks pendulum/swingup --actors softmax --no-figures --grid
+    # actor_memory=0.8): value_replay 3: 0: 11 (97) / 11.5 (113), 0.95 / 0.93; 0.8: 13
+    # (122) / 13 (112), 0.99 / 0.98. Before value_replay: 0: 10.5 (101) / 11 (95), 0.84 /
+    # 0.89; 0.5: 13.5 (121), 0.92 / -; 0.8: 18 (161) / 15.5 (127), 0.98 / 0.94 [here]
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
     # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
     actor_batch: int = 20  # samples per M-step of the on-line actor fit; 1 = step-wise [paper];
@@ -202,7 +202,7 @@ class AgentConfig:
 
 # Options whose default is not the behaviour from before they existed: a config written then
 # (a run folder's config.json, an agent.npz) lacks the key and ran with this value.
-_BEFORE_OPTION = {"actor_update": "online", "value_replay": 0}
+_BEFORE_OPTION = {"actor_update": "online", "value_replay": 0, "actor_memory": 0.0}
 # The actor fit of the faithful critic and the gradient actor: the on-line EM, no exploration
 # floor, as before the batch fit (the gradient actor's net is deterministic).
 _ONLINE_ACTOR = dict(actor_update="online",

@@ -8,7 +8,7 @@ import pytest
 import suite
 from emrl import run
 from emrl.actor import GradientActor, SoftmaxActor
-from emrl.config import default_config, with_overrides
+from emrl.config import AgentConfig, default_config, with_overrides
 from emrl.critic import Critic, lambda_returns
 from emrl.features import StateFeatures
 from suite import rollout
@@ -218,6 +218,17 @@ def test_config_overrides_and_validation():
         with_overrides(config, {"critic_net.ridge": "-1"})
     with pytest.raises(ValueError, match="no learner config"):
         default_config("cartpole", "swingup")
+
+
+def test_a_config_written_before_an_option_existed_reads_back_at_its_old_behaviour():
+    config = default_config("pendulum", "swingup")
+    saved = config.to_dict()
+    for key in ("actor_update", "value_replay", "actor_memory"):
+        del saved[key]
+    old = AgentConfig.from_dict(saved)
+    assert (old.actor_update, old.value_replay, old.actor_memory) == ("online", 0, 0.0)
+    assert (config.actor_update, config.value_replay, config.actor_memory) == ("batch", 3, 0.8)
+    assert AgentConfig.from_dict(config.to_dict()) == config
 
 
 def test_model_critic_learns_the_held_action_outcome_and_q_is_r_plus_v():
