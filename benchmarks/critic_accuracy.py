@@ -1,11 +1,15 @@
 """The critic against Monte-Carlo Q of a fixed policy, per variant (issue: critic accuracy).
 
     python benchmarks/critic_accuracy.py [--episodes 10] [--seeds 2] [--variants a,b]
+                                         [--show 1,3,5,10] [--set KEY=VALUE ...] [--decompose]
 
 Prints, per variant, after each episode: correlation and RMSE of the critic's Q with
 Monte-Carlo Q at fixed test pairs (x, u), and the fraction of test states where the slope
 Q(x, +umax/2) - Q(x, -umax/2) has the Monte-Carlo sign (all states, and "resolved": those
 whose Monte-Carlo slope exceeds twice its standard error), with the ratio of mean slope sizes.
+With --decompose (V + model variants), at the shown episodes also the resolved sign with the
+true outcome of the held action in place of the learned model ("true model"), with
+Monte-Carlo V in place of the learned V ("MC V"), and with both ("both true", a check).
 The protocol is in emrl/critic_benchmark.py.
 """
 
@@ -25,26 +29,44 @@ def main() -> None:
     parser.add_argument("--show", default="1,3,5,10", help="episodes to print")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="a config override for every variant (repeatable)")
+    parser.add_argument("--decompose", action="store_true",
+                        help="V + model variants: which part sets the slope's sign")
     args = parser.parse_args()
     show = [int(e) for e in args.show.split(",") if int(e) <= args.episodes]
     tests_by_hold = {}
     print(f"behaviour: reference controller + N(0, {cb.BEHAVIOUR_NOISE}^2) noise; "
           f"{cb.MC_ROLLOUTS} Monte-Carlo rollouts per value; mean over {args.seeds} seeds")
+    decomposed = ("sign_true_model", "sign_mc_value", "sign_true_both")
     print(f"{'variant':<26} {'ep':>3} {'corr':>6} {'rmse':>6} {'sign':>6} {'resolved':>8} "
-          f"{'|dQ/du| ratio':>13}")
-    for name in args.variants.split(","):
+          f"{'|dQ/du| ratio':>13}"
+          + (f" {'true model':>10} {'MC V':>6} {'both true':>9}" if args.decompose else ""))
+    try:
         extra = parse_overrides(args.set)
-        config = cb.variant_config({**cb.VARIANTS[name], **extra})
+        variants = [(name, cb.variant_config({**cb.VARIANTS[name], **extra}))
+                    for name in args.variants.split(",")]
+    except KeyError as error:
+        parser.error(f"unknown variant {error}; the variants: {', '.join(cb.VARIANTS)}")
+    except ValueError as error:
+        parser.error(str(error))
+    for name, config in variants:
+        if args.decompose and not (config.advantage_critic and config.advantage_model):
+            parser.error(f"--decompose needs V + model variants; {name!r} is not one")
+    for name, config in variants:
         if config.hold not in tests_by_hold:
             tests_by_hold[config.hold] = cb.make_test_set(config, 40, 40, seed=1000)
         runs = [cb.evaluate_variant(config, args.episodes, seed=seed,
-                                    tests=tests_by_hold[config.hold])
+                                    tests=tests_by_hold[config.hold],
+                                    decompose=tuple(show) if args.decompose else ())
                 for seed in range(args.seeds)]
         for episode in show:
-            mean = {key: np.mean([run[episode - 1][key] for run in runs]) for key in runs[0][0]}
-            print(f"{name:<26} {episode:>3} {mean['correlation']:>6.2f} {mean['rmse']:>6.2f} "
-                  f"{mean['slope_sign']:>6.2f} {mean['slope_sign_resolved']:>8.2f} "
-                  f"{mean['slope_ratio']:>13.2f}", flush=True)
+            mean = {key: np.mean([run[episode - 1][key] for run in runs])
+                    for key in runs[0][episode - 1]}
+            line = (f"{name:<26} {episode:>3} {mean['correlation']:>6.2f} {mean['rmse']:>6.2f} "
+                    f"{mean['slope_sign']:>6.2f} {mean['slope_sign_resolved']:>8.2f} "
+                    f"{mean['slope_ratio']:>13.2f}")
+            if args.decompose:
+                line += " {:>10.2f} {:>6.2f} {:>9.2f}".format(*(mean[k] for k in decomposed))
+            print(line, flush=True)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,9 @@ replay). After each episode it is compared with Monte-Carlo Q of the same policy
     difference (common random numbers): the fraction of states with the right sign, the same
     over the states whose Monte-Carlo difference is resolved (larger than twice its standard
     error; at the others the sign is the Monte-Carlo noise's), and the ratio of mean sizes.
+For the V + model form, `decompose_slope` tells which of its parts sets the slope's sign: the
+same slope with the true outcome of holding u in place of the learned model, and with
+Monte-Carlo V of the policy in place of the learned V.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from emrl.config import AgentConfig, default_config, with_overrides
 from emrl.critic import Critic
 from emrl.run import run_episode
 from suite import controllers, rollout
+from suite.common import wrap_angle
 
 BEHAVIOUR_NOISE = 4.0  # N m: enough to topple the pendulum now and then, so tests see swings
 MC_ROLLOUTS = 16
@@ -71,10 +75,11 @@ class BehaviourLearner:
         self.critic.step(state, action, reward, discount, next_state, self.omega)
 
 
-def monte_carlo_returns(env, reference, states: np.ndarray, actions: np.ndarray, hold: int,
-                        gamma: float, seed: int) -> np.ndarray:
+def monte_carlo_returns(env, reference, states: np.ndarray, actions: np.ndarray | None,
+                        hold: int, gamma: float, seed: int) -> np.ndarray:
     """Discounted returns (n, MC_ROLLOUTS) of rollouts holding `actions` for `hold` steps,
-    then the policy. Rollout r of every pair uses the same noise (common random numbers).
+    then the policy; `actions` None: the policy from the start (returns of V, not Q). Rollout
+    r of every state uses the same noise (common random numbers).
     """
     umax = env.physics.torque_limit()
     steps = int(round(HORIZON_SECONDS / env.control_timestep()))
@@ -82,14 +87,15 @@ def monte_carlo_returns(env, reference, states: np.ndarray, actions: np.ndarray,
     n = states.shape[0]
     qpos0 = np.repeat(states[:, :1], MC_ROLLOUTS, axis=0)
     qvel0 = np.repeat(states[:, 1:], MC_ROLLOUTS, axis=0)
-    first = np.repeat(actions, MC_ROLLOUTS)
     noise_rows = np.tile(noise, (n, 1))
-    clock = {"step": 0, "u": first[:, None]}
+    clock = {"step": 0}
+    if actions is not None:
+        clock["u"] = np.repeat(actions, MC_ROLLOUTS)[:, None]
 
     def policy(observations):
         step = clock["step"]
         clock["step"] += 1
-        if step >= hold and step % hold == 0:  # a new noisy action, held like the learner's
+        if step % hold == 0 and (step > 0 or actions is None):  # a new noisy action, held
             u = reference.batch(observations)[:, 0] + BEHAVIOUR_NOISE * noise_rows[:, step]
             clock["u"] = np.clip(u, -umax, umax)[:, None]
         return clock["u"]
@@ -158,9 +164,48 @@ def score(critic: Critic, tests: TestSet, umax: float) -> dict[str, float]:
                                  / np.mean(np.abs(tests.slope_difference)))}
 
 
+def held_outcome(env, states: np.ndarray, actions: np.ndarray, hold: int,
+                 gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """The true discounted reward (T,) and next state (T, S) of holding u from x."""
+    out = rollout.batch_rollout(env, lambda observations: actions[:, None], states[:, :1],
+                                states[:, 1:], hold)
+    next_states = np.stack([wrap_angle(out["qpos"][:, -1, 0]), out["qvel"][:, -1, 0]], axis=1)
+    return out["rewards"] @ gamma ** np.arange(hold), next_states
+
+
+def decompose_slope(critic: Critic, tests: TestSet, env, reference, seed: int
+                    ) -> dict[str, float]:
+    """The V + model form's slope sign at the resolved test states with one part made true:
+    "true_model": the true outcome of holding u, then the learned V; "mc_value": the learned
+    model, then Monte-Carlo V of the policy; "true_both": both (a check of the protocol: it
+    is Monte-Carlo Q up to the noise of two estimates)."""
+    config, umax = critic.config, env.physics.torque_limit()
+    n = tests.slope_states.shape[0]
+    both = np.concatenate([tests.slope_states, tests.slope_states])
+    actions = np.concatenate([np.full(n, umax / 2), np.full(n, -umax / 2)])
+    step_discount = config.gamma ** config.hold
+    true_reward, true_next = held_outcome(env, both, actions, config.hold, config.gamma)
+    model_reward, model_next = critic.predict_outcome(both, actions)
+
+    def mc_value(states):
+        return monte_carlo_returns(env, reference, states, None, config.hold, config.gamma,
+                                   seed).mean(axis=1)
+
+    forms = {"true_model": true_reward + step_discount * critic.value(true_next),
+             "mc_value": model_reward + step_discount * mc_value(model_next),
+             "true_both": true_reward + step_discount * mc_value(true_next)}
+    resolved = np.abs(tests.slope_difference) > 2 * tests.slope_stderr
+    right = {name: np.sign(q[:n] - q[n:]) == np.sign(tests.slope_difference)
+             for name, q in forms.items()}
+    return {f"sign_{name}": float(np.mean(r[resolved])) if resolved.any() else 0.0
+            for name, r in right.items()}
+
+
 def evaluate_variant(config: AgentConfig, episodes: int, n_pairs: int = 40, n_states: int = 40,
-                     seed: int = 0, tests: TestSet | None = None) -> list[dict[str, float]]:
-    """Trains a critic under the behaviour policy; the scores after each episode."""
+                     seed: int = 0, tests: TestSet | None = None,
+                     decompose: tuple[int, ...] = ()) -> list[dict[str, float]]:
+    """Trains a critic under the behaviour policy; the scores after each episode, with
+    `decompose_slope`'s after the episodes in `decompose` (V + model form only)."""
     tests = tests or make_test_set(config, n_pairs, n_states, seed + 1000)
     rng = np.random.default_rng(seed)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(seed)})
@@ -170,5 +215,10 @@ def evaluate_variant(config: AgentConfig, episodes: int, n_pairs: int = 40, n_st
         episode = run_episode(env, learner, rng)
         learner.critic.replay(episode.arrays(), learner.omega, rng)
         scores.append(score(learner.critic, tests, learner.umax))
+        if len(scores) in decompose:
+            if learner.critic.model_net is None:
+                raise ValueError("the slope decomposition needs the V + model form")
+            scores[-1].update(decompose_slope(learner.critic, tests, env, learner.reference,
+                                              seed + 2000))
     return scores
 

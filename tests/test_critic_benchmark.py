@@ -24,3 +24,16 @@ def test_default_critic_is_scored_against_monte_carlo():
         assert np.isfinite(score["rmse"]) and score["slope_ratio"] >= 0.0
     # After two episodes of data the critic's level is within a third of Monte Carlo's.
     assert scores[-1]["rmse"] < np.mean(tests.pair_q) / 3
+
+
+def test_slope_decomposition_with_both_parts_true_is_monte_carlo_q():
+    config = cb.variant_config(cb.VARIANTS["V+model (default)"])
+    tests = cb.make_test_set(config, 4, 16, seed=9)
+    scores = cb.evaluate_variant(config, episodes=2, seed=2, tests=tests, decompose=(2,))
+    assert "sign_true_model" not in scores[0]
+    last = scores[-1]
+    assert all(0.0 <= last[key] <= 1.0 for key in ("sign_true_model", "sign_mc_value"))
+    # The true outcome and Monte-Carlo V give Monte-Carlo Q's slope, up to its noise.
+    assert last["sign_true_both"] >= 0.8
+    resolved = np.abs(tests.slope_difference) > 2 * tests.slope_stderr
+    assert resolved.sum() >= 4
