@@ -40,8 +40,9 @@ class AgentConfig:
     # success (sum), mean success over the last 10 of 40 episodes, all 8/8 solved: 0: 10.5
     # (101), 0.84 / 11 (95), 0.89; 1: 14 (115), 0.86 / -; 3: 11 (97), 0.95 / 11.5 (113), 0.93
     # (emrl reproduce --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors softmax
-    # --no-figures --grid value_replay=1,3). On the 40 held-out seeds not steadier (0.86
-    # against 0.87) but sooner to the first success (median 11 against 13.5; README) [here]
+    # --no-figures --grid value_replay=1,3). On the 40 held-out seeds, with actor_memory=0,
+    # not steadier (0.86 against 0.87) but sooner to the first success (median 11 against
+    # 13.5; README) [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
