@@ -48,9 +48,9 @@ def main() -> None:
         parser.error(f"unknown variant {error}; the variants: {', '.join(cb.VARIANTS)}")
     except ValueError as error:
         parser.error(str(error))
-    for name, config in variants:
-        if args.decompose and not (config.advantage_critic and config.advantage_model):
-            parser.error(f"--decompose needs V + model variants; {name!r} is not one")
+    without_model = [name for name, config in variants if not cb.decomposable(config)]
+    if args.decompose and without_model:
+        parser.error(f"--decompose needs V + model variants; not: {', '.join(without_model)}")
     for name, config in variants:
         if config.hold not in tests_by_hold:
             tests_by_hold[config.hold] = cb.make_test_set(config, 40, 40, seed=1000)

@@ -27,7 +27,6 @@ from emrl.config import AgentConfig, default_config, with_overrides
 from emrl.critic import Critic
 from emrl.run import run_episode
 from suite import controllers, rollout
-from suite.common import wrap_angle
 
 BEHAVIOUR_NOISE = 4.0  # N m: enough to topple the pendulum now and then, so tests see swings
 MC_ROLLOUTS = 16
@@ -169,8 +168,13 @@ def held_outcome(env, states: np.ndarray, actions: np.ndarray, hold: int,
     """The true discounted reward (T,) and next state (T, S) of holding u from x."""
     out = rollout.batch_rollout(env, lambda observations: actions[:, None], states[:, :1],
                                 states[:, 1:], hold)
-    next_states = np.stack([wrap_angle(out["qpos"][:, -1, 0]), out["qvel"][:, -1, 0]], axis=1)
+    next_states = rollout.observation_vector(out["qpos"][:, -1], out["qvel"][:, -1])
     return out["rewards"] @ gamma ** np.arange(hold), next_states
+
+
+def decomposable(config: AgentConfig) -> bool:
+    """Whether `config` is the V + model form that `decompose_slope` needs."""
+    return config.advantage_critic and config.advantage_model
 
 
 def decompose_slope(critic: Critic, tests: TestSet, env, reference, seed: int
@@ -206,6 +210,8 @@ def evaluate_variant(config: AgentConfig, episodes: int, n_pairs: int = 40, n_st
                      decompose: tuple[int, ...] = ()) -> list[dict[str, float]]:
     """Trains a critic under the behaviour policy; the scores after each episode, with
     `decompose_slope`'s after the episodes in `decompose` (V + model form only)."""
+    if decompose and not decomposable(config):
+        raise ValueError("the slope decomposition needs the V + model form")
     tests = tests or make_test_set(config, n_pairs, n_states, seed + 1000)
     rng = np.random.default_rng(seed)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(seed)})
@@ -216,8 +222,6 @@ def evaluate_variant(config: AgentConfig, episodes: int, n_pairs: int = 40, n_st
         learner.critic.replay(episode.arrays(), learner.omega, rng)
         scores.append(score(learner.critic, tests, learner.umax))
         if len(scores) in decompose:
-            if learner.critic.model_net is None:
-                raise ValueError("the slope decomposition needs the V + model form")
             scores[-1].update(decompose_slope(learner.critic, tests, env, learner.reference,
                                               seed + 2000))
     return scores
