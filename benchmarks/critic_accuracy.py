@@ -2,11 +2,16 @@
 
     python benchmarks/critic_accuracy.py [--episodes 10] [--seeds 2] [--variants a,b]
                                          [--show 1,3,5,10] [--set KEY=VALUE ...] [--decompose]
+                                         [--pairs 40] [--states 40] [--test-seeds 1000,...]
 
 Prints, per variant, after each episode: correlation and RMSE of the critic's Q with
 Monte-Carlo Q at fixed test pairs (x, u), and the fraction of test states where the slope
 Q(x, +umax/2) - Q(x, -umax/2) has the Monte-Carlo sign (all states, and "resolved": those
 whose Monte-Carlo slope exceeds twice its standard error), with the ratio of mean slope sizes.
+The test pairs and states (`--pairs`, `--states`, from 4 behaviour episodes drawn with each of
+`--test-seeds`, pooled) are the same for every seed, so more seeds do not make the fractions
+finer; more states and more test seeds do (40 states: about 20 resolved; a test set of 160
+takes ~1 min of Monte Carlo, and `--decompose` 4x longer than the rest).
 With --decompose (V + model variants), at the shown episodes also the resolved sign with the
 true outcome of the held action in place of the learned model ("true model"), with
 Monte-Carlo V in place of the learned V ("MC V"), and with both ("both true", a check).
@@ -31,11 +36,22 @@ def main() -> None:
                         help="a config override for every variant (repeatable)")
     parser.add_argument("--decompose", action="store_true",
                         help="V + model variants: which part sets the slope's sign")
+    parser.add_argument("--pairs", type=int, default=40, help="test pairs (x, u) of Q")
+    parser.add_argument("--states", type=int, default=40, help="test states of the slope")
+    parser.add_argument("--test-seeds", default="1000",
+                        help="seeds of the test sets, pooled (comma-separated)")
     args = parser.parse_args()
     show = [int(e) for e in args.show.split(",") if int(e) <= args.episodes]
+    if min(args.pairs, args.states) < 2:
+        parser.error(f"--pairs and --states must be at least 2; got {args.pairs}, {args.states}")
+    try:
+        test_seeds = [int(seed) for seed in args.test_seeds.split(",")]
+    except ValueError:
+        parser.error(f"--test-seeds must be integers, comma-separated; got {args.test_seeds!r}")
     tests_by_hold = {}
     print(f"behaviour: reference controller + N(0, {cb.BEHAVIOUR_NOISE}^2) noise; "
-          f"{cb.MC_ROLLOUTS} Monte-Carlo rollouts per value; mean over {args.seeds} seeds")
+          f"{cb.MC_ROLLOUTS} Monte-Carlo rollouts per value; {args.pairs} test pairs and "
+          f"{args.states} states per test seed ({args.test_seeds}); mean over {args.seeds} seeds")
     decomposed = ("sign_true_model", "sign_mc_value", "sign_true_both")
     print(f"{'variant':<26} {'ep':>3} {'corr':>6} {'rmse':>6} {'sign':>6} {'resolved':>8} "
           f"{'|dQ/du| ratio':>13}"
@@ -53,7 +69,9 @@ def main() -> None:
         parser.error(f"--decompose needs V + model variants; not: {', '.join(without_model)}")
     for name, config in variants:
         if config.hold not in tests_by_hold:
-            tests_by_hold[config.hold] = cb.make_test_set(config, 40, 40, seed=1000)
+            tests_by_hold[config.hold] = cb.pooled([
+                cb.make_test_set(config, args.pairs, args.states, seed=seed)
+                for seed in test_seeds])
         runs = [cb.evaluate_variant(config, args.episodes, seed=seed,
                                     tests=tests_by_hold[config.hold],
                                     decompose=tuple(show) if args.decompose else ())

@@ -130,6 +130,8 @@ def make_test_set(config: AgentConfig, n_pairs: int, n_states: int, seed: int) -
     learner = BehaviourLearner(dataclasses.replace(config, online_critic=False), env)
     visited = np.concatenate([np.array(run_episode(env, learner, rng).states)
                               for _ in range(4)])
+    while visited.shape[0] < n_pairs + n_states:  # more behaviour episodes for a larger set
+        visited = np.concatenate([visited, np.array(run_episode(env, learner, rng).states)])
     picks = rng.choice(visited.shape[0], n_pairs + n_states, replace=False)
     pair_states, slope_states = visited[picks[:n_pairs]], visited[picks[n_pairs:]]
     umax = env.physics.torque_limit()
@@ -142,6 +144,12 @@ def make_test_set(config: AgentConfig, n_pairs: int, n_states: int, seed: int) -
     paired = returns[:n_states] - returns[n_states:]
     return TestSet(pair_states, pair_actions, pair_q, slope_states, paired.mean(axis=1),
                    paired.std(axis=1, ddof=1) / np.sqrt(MC_ROLLOUTS))
+
+
+def pooled(test_sets: list[TestSet]) -> TestSet:
+    """One test set holding the pairs and states of several (drawn with different seeds)."""
+    return TestSet(*(np.concatenate([getattr(tests, field.name) for tests in test_sets])
+                     for field in dataclasses.fields(TestSet)))
 
 
 def score(critic: Critic, tests: TestSet, umax: float) -> dict[str, float]:
