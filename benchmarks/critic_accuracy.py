@@ -8,10 +8,11 @@ Prints, per variant, after each episode: correlation and RMSE of the critic's Q 
 Monte-Carlo Q at fixed test pairs (x, u), and the fraction of test states where the slope
 Q(x, +umax/2) - Q(x, -umax/2) has the Monte-Carlo sign (all states, and "resolved": those
 whose Monte-Carlo slope exceeds twice its standard error), with the ratio of mean slope sizes.
-The test pairs and states (`--pairs`, `--states`, from 4 behaviour episodes drawn with each of
-`--test-seeds`, pooled) are the same for every seed, so more seeds do not make the fractions
-finer; more states and more test seeds do (40 states: about 20 resolved; a test set of 160
-takes ~1 min of Monte Carlo, and `--decompose` 4x longer than the rest).
+The test pairs and states (`--pairs`, `--states`, drawn from behaviour episodes run with each
+of `--test-seeds`: 4 episodes, or as many as hold that many states; pooled) are the same for
+every seed, so more seeds do not make the fractions finer; more states and more test seeds do
+(40 states: about 20 resolved; a test set of 160 pairs and 160 states takes ~1 min of Monte
+Carlo; `--decompose` then takes about 4x longer than the rest).
 With --decompose (V + model variants), at the shown episodes also the resolved sign with the
 true outcome of the held action in place of the learned model ("true model"), with
 Monte-Carlo V in place of the learned V ("MC V"), and with both ("both true", a check).
