@@ -128,10 +128,10 @@ def make_test_set(config: AgentConfig, n_pairs: int, n_states: int, seed: int) -
     env = suite.load(config.domain, config.task,
                      task_kwargs={"random": np.random.RandomState(seed)})
     learner = BehaviourLearner(dataclasses.replace(config, online_critic=False), env)
-    visited = np.concatenate([np.array(run_episode(env, learner, rng).states)
-                              for _ in range(4)])
-    while visited.shape[0] < n_pairs + n_states:  # more behaviour episodes for a larger set
-        visited = np.concatenate([visited, np.array(run_episode(env, learner, rng).states)])
+    episodes = []  # 4 behaviour episodes, or as many as hold the states asked for
+    while len(episodes) < 4 or sum(map(len, episodes)) < n_pairs + n_states:
+        episodes.append(np.array(run_episode(env, learner, rng).states))
+    visited = np.concatenate(episodes)
     picks = rng.choice(visited.shape[0], n_pairs + n_states, replace=False)
     pair_states, slope_states = visited[picks[:n_pairs]], visited[picks[n_pairs:]]
     umax = env.physics.torque_limit()

@@ -2,9 +2,7 @@
 
 import numpy as np
 
-import suite
 from emrl import critic_benchmark as cb
-from emrl.run import run_episode
 
 
 def test_holding_the_action_makes_its_effect_visible_to_monte_carlo():
@@ -46,11 +44,9 @@ def test_a_pooled_test_set_scores_as_its_parts_weighted_by_their_sizes():
     parts = [cb.make_test_set(config, 4, 6, seed=11), cb.make_test_set(config, 4, 10, seed=12)]
     tests = cb.pooled(parts)
     assert tests.slope_states.shape == (16, 2) and tests.pair_q.shape == (8,)
-    env = suite.load("pendulum", "swingup")
-    learner, rng = cb.BehaviourLearner(config, env), np.random.default_rng(0)
-    learner.critic.replay(run_episode(env, learner, rng).arrays(), learner.omega, rng)
-    whole, each = (cb.score(learner.critic, tests, learner.umax),
-                   [cb.score(learner.critic, part, learner.umax) for part in parts])
+    # The critic's training does not depend on the test set: one seed, one critic, three scores.
+    whole, *each = [cb.evaluate_variant(config, episodes=1, seed=3, tests=t)[0]
+                    for t in (tests, *parts)]
     assert np.isclose(whole["slope_sign"], (6 * each[0]["slope_sign"]
                                             + 10 * each[1]["slope_sign"]) / 16)
     assert np.isclose(whole["rmse"] ** 2, (each[0]["rmse"] ** 2 + each[1]["rmse"] ** 2) / 2)
