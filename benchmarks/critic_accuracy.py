@@ -41,6 +41,8 @@ def main() -> None:
     parser.add_argument("--states", type=int, default=40, help="test states of the slope")
     parser.add_argument("--test-seeds", default="1000",
                         help="seeds of the test sets, pooled (comma-separated)")
+    parser.add_argument("--same-episodes", action="store_true",
+                        help="every variant learns from the same behaviour episodes a seed")
     args = parser.parse_args()
     show = [int(e) for e in args.show.split(",") if int(e) <= args.episodes]
     if min(args.pairs, args.states) < 2:
@@ -50,13 +52,6 @@ def main() -> None:
     except ValueError:
         parser.error(f"--test-seeds must be integers, comma-separated; got {args.test_seeds!r}")
     tests_by_hold = {}
-    print(f"behaviour: reference controller + N(0, {cb.BEHAVIOUR_NOISE}^2) noise; "
-          f"{cb.MC_ROLLOUTS} Monte-Carlo rollouts per value; {args.pairs} test pairs and "
-          f"{args.states} states per test seed ({args.test_seeds}); mean over {args.seeds} seeds")
-    decomposed = ("sign_true_model", "sign_mc_value", "sign_true_both")
-    print(f"{'variant':<26} {'ep':>3} {'corr':>6} {'rmse':>6} {'sign':>6} {'resolved':>8} "
-          f"{'|dQ/du| ratio':>13}"
-          + (f" {'true model':>10} {'MC V':>6} {'both true':>9}" if args.decompose else ""))
     try:
         extra = parse_overrides(args.set)
         variants = [(name, cb.variant_config({**cb.VARIANTS[name], **extra}))
@@ -68,6 +63,13 @@ def main() -> None:
     without_model = [name for name, config in variants if not cb.decomposable(config)]
     if args.decompose and without_model:
         parser.error(f"--decompose needs V + model variants; not: {', '.join(without_model)}")
+    print(f"behaviour: reference controller + N(0, {cb.BEHAVIOUR_NOISE}^2) noise; "
+          f"{cb.MC_ROLLOUTS} Monte-Carlo rollouts per value; {args.pairs} test pairs and "
+          f"{args.states} states per test seed ({args.test_seeds}); mean over {args.seeds} seeds")
+    decomposed = ("sign_true_model", "sign_mc_value", "sign_true_both")
+    print(f"{'variant':<26} {'ep':>3} {'corr':>6} {'rmse':>6} {'sign':>6} {'resolved':>8} "
+          f"{'|dQ/du| ratio':>13}"
+          + (f" {'true model':>10} {'MC V':>6} {'both true':>9}" if args.decompose else ""))
     for name, config in variants:
         if config.hold not in tests_by_hold:
             tests_by_hold[config.hold] = cb.pooled([
@@ -75,7 +77,8 @@ def main() -> None:
                 for seed in test_seeds])
         runs = [cb.evaluate_variant(config, args.episodes, seed=seed,
                                     tests=tests_by_hold[config.hold],
-                                    decompose=tuple(show) if args.decompose else ())
+                                    decompose=tuple(show) if args.decompose else (),
+                                    same_episodes=args.same_episodes)
                 for seed in range(args.seeds)]
         for episode in show:
             mean = {key: np.mean([run[episode - 1][key] for run in runs])

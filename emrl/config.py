@@ -43,6 +43,8 @@ class AgentConfig:
     # --no-figures --grid value_replay=1,3). On the 40 held-out seeds, with actor_memory=0,
     # not steadier (0.86 against 0.87) but sooner to the first success (median 11 against
     # 13.5; README) [here]
+    value_replay_lambda: float = 0.0  # lambda, per decision step, of those targets: lambda-
+    # returns over the buffer's transitions, cut where an episode ends; 0: one-step [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
@@ -55,6 +57,16 @@ class AgentConfig:
     # Feinberg et al. 2018): the outcomes of different u spread further apart before V's
     # error is met (benchmarks/diagnose_acrobot.py --depth). 3 on the acrobot: nothing
     # balanced on seeds 0-1 in 15 episodes (README), so 1 stays the default [here]
+    model_samples: int = 6000  # > 0: while the buffer is small, the model makes as many
+    # more passes as cover this many samples an episode (6000 = model_sweeps x the full
+    # buffer: the cost of an episode once the buffer is full, spent early on fewer
+    # transitions); 0: model_sweeps passes always (the default until 2026-12-15). The
+    # model of the first episodes had seen each transition only 3 times. Critic benchmark
+    # (README), episode 5, correlation / resolved slope sign: 0.93 / 0.91 against 0.85 /
+    # 0.82. Pendulum, tuning seeds 20-27 / 0-7, median episodes to success (sum), mean
+    # success over the last 10 of 40, all 8/8 solved (emrl reproduce --seeds 8 --first-seed
+    # 20 --tasks pendulum/swingup --actors softmax --no-figures --set model_samples=6000):
+    # 13.5 (114), 1.00 / 13 (112), 0.99 against 13 (122), 0.99 / 13 (112), 0.98 [here]
     model_batch: int = 20  # samples per M-step of those passes (50: 2/4 seeds solved) [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
@@ -142,9 +154,11 @@ class AgentConfig:
             "temperature": self.temperature > 0,
             "hold": isinstance(self.hold, int) and self.hold >= 1,
             "trace_lambda": 0 <= self.trace_lambda <= 1,
+            "value_replay_lambda": 0 <= self.value_replay_lambda <= 1,
             "replay_sweeps": isinstance(self.replay_sweeps, int) and self.replay_sweeps >= 0,
             "value_replay": isinstance(self.value_replay, int) and self.value_replay >= 0,
             "model_sweeps": isinstance(self.model_sweeps, int) and self.model_sweeps >= 0,
+            "model_samples": isinstance(self.model_samples, int) and self.model_samples >= 0,
             "model_batch": isinstance(self.model_batch, int) and self.model_batch >= 1,
             "model_depth": isinstance(self.model_depth, int) and self.model_depth >= 1,
             "advantage_buffer": isinstance(self.advantage_buffer, int)
@@ -203,7 +217,8 @@ class AgentConfig:
 
 # Options whose default is not the behaviour from before they existed: a config written then
 # (a run folder's config.json, an agent.npz) lacks the key and ran with this value.
-_BEFORE_OPTION = {"actor_update": "online", "value_replay": 0, "actor_memory": 0.0}
+_BEFORE_OPTION = {"actor_update": "online", "value_replay": 0, "actor_memory": 0.0,
+                  "model_samples": 0}
 # The actor fit of the faithful critic and the gradient actor: the on-line EM, no exploration
 # floor, as before the batch fit (the gradient actor's net is deterministic).
 _ONLINE_ACTOR = dict(actor_update="online",

@@ -184,8 +184,10 @@ class Critic:
         `advantage_buffer` decision transitions of all episodes, toward the one-step
         advantage with the current V (valid whichever policy produced the transition).
         V + model form: V as in the V + A form; the model makes `model_sweeps` passes over
-        the buffer, in mini-batches of `model_batch`. Both V forms: then `value_replay`
-        passes of V over the buffer's transitions toward R + gamma^k V(x').
+        the buffer, or as many as cover `model_samples` samples if that is more, in
+        mini-batches of `model_batch`. Both V forms: then `value_replay` passes of V over
+        the buffer's transitions toward R + gamma^k V(x'), or toward lambda-returns with
+        `value_replay_lambda` (cut where the buffer's episodes end).
         """
         cfg = self.config
         states, next_states = data["states"][:-1], data["states"][1:]
@@ -213,7 +215,8 @@ class Critic:
         inputs = self._inputs(b_states, b_actions)
         outcomes = (self._outcome_targets(b_states, b_next, b_rewards)
                     if self.model_net is not None else None)
-        for sweep in range(max(cfg.replay_sweeps, cfg.model_sweeps)):
+        model_passes = max(cfg.model_sweeps, -(-cfg.model_samples // b_rewards.size))
+        for sweep in range(max(cfg.replay_sweeps, model_passes)):
             if sweep < cfg.replay_sweeps:
                 targets = lambda_returns(data["step_rewards"], self.value(fine[1:]),
                                          step_discount, step_lambda)
@@ -221,7 +224,7 @@ class Critic:
                 self.v_net.partial_fit(fine_scaled[order], targets[order, None],
                                        batch_size=cfg.replay_batch)
             if self.model_net is not None:  # the model: a fixed map, its targets fixed too
-                if sweep < cfg.model_sweeps:
+                if sweep < model_passes:
                     order = rng.permutation(b_rewards.size)
                     self.model_net.partial_fit(inputs[order], outcomes[order],
                                                batch_size=cfg.model_batch)
@@ -230,9 +233,13 @@ class Critic:
                 advantage = b_rewards + b_discounts * self.value(b_next) - self.value(b_states)
                 self.q_net.partial_fit(inputs[order], advantage[order, None],
                                        batch_size=cfg.replay_batch)
-        for _ in range(cfg.value_replay):  # V over the buffer: one-step targets, as (13)
+        # V over the buffer: one-step targets as (13), or lambda-returns within each episode
+        ends = np.append(np.any(b_next[:-1] != b_states[1:], axis=1), True)
+        buffer_lambda = np.where(ends, 0.0, cfg.value_replay_lambda)
+        for _ in range(cfg.value_replay):
             order = rng.permutation(b_rewards.size)
-            targets = b_rewards + b_discounts * self.value(b_next)
+            targets = (lambda_returns(b_rewards, self.value(b_next), b_discounts, buffer_lambda)
+                       if cfg.value_replay_lambda else b_rewards + b_discounts * self.value(b_next))
             self.v_net.partial_fit(inputs[order, :-1], targets[order, None],  # x's features
                                    batch_size=cfg.replay_batch)
 
@@ -254,13 +261,15 @@ def lambda_returns(rewards: np.ndarray, bootstrap: np.ndarray, discount: np.ndar
 
     `rewards` R_j and `discount` g_j (gamma^steps) per decision step, `bootstrap` b_j the
     critic's value of x_{j+1}. lambda = 0 gives the one-step targets (13); lambda = 1 the
-    discounted returns, bootstrapped at the episode's end.
+    discounted returns, bootstrapped at the episode's end. `trace_lambda` may be an array
+    (per step j): 0 at j cuts the return there (b_j alone follows R_j).
     """
     returns = np.empty_like(rewards)
+    lambdas = np.broadcast_to(trace_lambda, rewards.shape)
     following = bootstrap[-1]
     for j in range(rewards.size - 1, -1, -1):
-        following = rewards[j] + discount[j] * ((1 - trace_lambda) * bootstrap[j]
-                                                + trace_lambda * following)
+        following = rewards[j] + discount[j] * ((1 - lambdas[j]) * bootstrap[j]
+                                                + lambdas[j] * following)
         returns[j] = following
     return returns
 

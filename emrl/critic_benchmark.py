@@ -215,18 +215,25 @@ def decompose_slope(critic: Critic, tests: TestSet, env, reference, seed: int
 
 def evaluate_variant(config: AgentConfig, episodes: int, n_pairs: int = 40, n_states: int = 40,
                      seed: int = 0, tests: TestSet | None = None,
-                     decompose: tuple[int, ...] = ()) -> list[dict[str, float]]:
+                     decompose: tuple[int, ...] = (),
+                     same_episodes: bool = False) -> list[dict[str, float]]:
     """Trains a critic under the behaviour policy; the scores after each episode, with
-    `decompose_slope`'s after the episodes in `decompose` (V + model form only)."""
+    `decompose_slope`'s after the episodes in `decompose` (V + model form only).
+
+    The behaviour's noise and the critic's replay draw from one generator, so variants that
+    replay differently see different episodes; with `same_episodes` they draw from two (seeded
+    from `seed`), and every variant of the same `hold` learns from the same episodes.
+    """
     if decompose and not decomposable(config):
         raise ValueError("the slope decomposition needs the V + model form")
     tests = tests or make_test_set(config, n_pairs, n_states, seed + 1000)
     rng = np.random.default_rng(seed)
+    behaviour_rng = np.random.default_rng([seed, 1]) if same_episodes else rng
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(seed)})
     learner = BehaviourLearner(config, env)
     scores = []
     for _ in range(episodes):
-        episode = run_episode(env, learner, rng)
+        episode = run_episode(env, learner, behaviour_rng)
         learner.critic.replay(episode.arrays(), learner.omega, rng)
         scores.append(score(learner.critic, tests, learner.umax))
         if len(scores) in decompose:

@@ -223,11 +223,13 @@ def test_config_overrides_and_validation():
 def test_a_config_written_before_an_option_existed_reads_back_at_its_old_behaviour():
     config = default_config("pendulum", "swingup")
     saved = config.to_dict()
-    for key in ("actor_update", "value_replay", "actor_memory"):
+    for key in ("actor_update", "value_replay", "actor_memory", "model_samples"):
         del saved[key]
     old = AgentConfig.from_dict(saved)
-    assert (old.actor_update, old.value_replay, old.actor_memory) == ("online", 0, 0.0)
-    assert (config.actor_update, config.value_replay, config.actor_memory) == ("batch", 3, 0.8)
+    assert (old.actor_update, old.value_replay, old.actor_memory, old.model_samples) == (
+        "online", 0, 0.0, 0)
+    assert (config.actor_update, config.value_replay, config.actor_memory,
+            config.model_samples) == ("batch", 3, 0.8, 6000)
     assert AgentConfig.from_dict(config.to_dict()) == config
 
 
@@ -311,6 +313,41 @@ def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
         dataclasses.replace(config, value_replay=-1)
 
 
+def test_value_replay_lambda_targets_are_lambda_returns_within_each_buffered_episode():
+    config = with_overrides(default_config("pendulum", "swingup"),
+                            {"value_replay": "1", "value_replay_lambda": "0.9"})
+    critic = Critic(config, 5.0)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(3)})
+    rng = np.random.default_rng(3)
+    seen = []
+    original = critic.v_net.partial_fit
+
+    def checking(x, y, weight=1.0, manage_units=True, batch_size=1):
+        if len(x) == len(critic.buffer) == 2 * lengths[0]:  # the second episode's buffer pass
+            s = critic.state_scale.size
+            rewards, discounts = critic.buffer[:, s + 1], critic.buffer[:, s + 2]
+            values = critic.value(critic.buffer[:, s + 3:])
+            half = lengths[0]  # episode by episode, each bootstrapped at its own end
+            expected = np.concatenate([
+                lambda_returns(rewards[part], values[part], discounts[part], 0.9)
+                for part in (slice(0, half), slice(half, None))])
+            one_return = lambda_returns(rewards, values, discounts, 0.9)
+            np.testing.assert_allclose(np.sort(np.ravel(y)), np.sort(expected), rtol=1e-12)
+            assert not np.allclose(np.sort(expected), np.sort(one_return))
+            seen.append(len(x))
+        return original(x, y, weight=weight, manage_units=manage_units, batch_size=batch_size)
+
+    critic.v_net.partial_fit = checking
+    lengths = []
+    for _ in range(2):
+        data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
+        lengths.append(data["rewards"].size)
+        critic.replay(data, lambda states: np.zeros(len(states)), rng)
+    assert seen == [2 * lengths[0]]
+    with pytest.raises(ValueError, match="value_replay_lambda"):
+        dataclasses.replace(config, value_replay_lambda=1.5)
+
+
 class _RandomActor:
     """Uniform random torques, held: what run_episode needs of an agent."""
 
@@ -356,8 +393,8 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     from emrl.agent import Agent
 
     config = dataclasses.replace(default_config("pendulum", "swingup"), actor_replay=100,
-                                 actor_batch=45, model_sweeps=2, model_batch=30,
-                                 replay_sweeps=1, quadrature_points=5)
+                                 actor_batch=45, model_sweeps=2, model_samples=0,
+                                 model_batch=30, replay_sweeps=1, quadrature_points=5)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
     agent = Agent(config, 5.0)
     rng = np.random.default_rng(0)
@@ -386,6 +423,29 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     for key in ("model_sweeps", "model_batch", "actor_batch", "actor_replay", "actor_states"):
         with pytest.raises(ValueError, match=key):
             with_overrides(config, {key: "-1"})
+
+
+def test_model_samples_sets_the_model_passes_while_the_buffer_is_small():
+    from emrl.agent import Agent
+
+    config = dataclasses.replace(default_config("pendulum", "swingup"), model_sweeps=1,
+                                 model_samples=300, replay_sweeps=1, value_replay=0,
+                                 actor_replay=50, quadrature_points=3)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(1)})
+    agent = Agent(config, 5.0)
+    rng = np.random.default_rng(1)
+    passes = []
+    for _ in range(4):  # 70, 140, 210, 280 transitions: ceil(300 / size) passes, at least 1
+        episode, calls = run.run_episode(env, agent, rng), []
+        spy(agent.critic.model_net, calls)  # the replay's calls, not the on-line steps'
+        agent.learn_episode(episode, rng)
+        del (agent.critic.model_net.partial_fit, agent.critic.model_net.fit,
+             agent.critic.model_net.fit_grid)
+        assert {len(inputs) for inputs, _, _ in calls} == {agent.critic.buffer.shape[0]}
+        passes.append(len(calls))
+    assert passes == [5, 3, 2, 2]
+    with pytest.raises(ValueError, match="model_samples"):
+        dataclasses.replace(config, model_samples=-1)
 
 
 def test_actor_states_draws_that_many_distinct_buffer_states():

@@ -3,6 +3,7 @@
 import numpy as np
 
 from emrl import critic_benchmark as cb
+from emrl import run
 
 
 def test_holding_the_action_makes_its_effect_visible_to_monte_carlo():
@@ -50,3 +51,24 @@ def test_a_pooled_test_set_scores_as_its_parts_weighted_by_their_sizes():
     assert np.isclose(whole["slope_sign"], (6 * each[0]["slope_sign"]
                                             + 10 * each[1]["slope_sign"]) / 16)
     assert np.isclose(whole["rmse"] ** 2, (each[0]["rmse"] ** 2 + each[1]["rmse"] ** 2) / 2)
+
+
+def test_same_episodes_gives_every_variant_the_same_behaviour_episodes(monkeypatch):
+    tests = cb.make_test_set(cb.variant_config({}), 2, 2, seed=13)
+    seen = []
+
+    def recording(env, learner, rng):
+        episode = run.run_episode(env, learner, rng)
+        seen.append(np.array(episode.actions))
+        return episode
+
+    monkeypatch.setattr(cb, "run_episode", recording)
+    actions = {}
+    for same in (False, True):
+        for value_replay in ("0", "3"):  # replays that draw differently from the generator
+            seen.clear()
+            cb.evaluate_variant(cb.variant_config({"value_replay": value_replay}), episodes=2,
+                                seed=4, tests=tests, same_episodes=same)
+            actions[same, value_replay] = np.concatenate(seen)
+    np.testing.assert_array_equal(actions[True, "0"], actions[True, "3"])
+    assert not np.array_equal(actions[False, "0"], actions[False, "3"])

@@ -1,13 +1,14 @@
 """Regression on the learned return: a fixed seed, a fixed number of episodes.
 
-Measured with `emrl train pendulum swingup --episodes 20 --seed 2` on the development machine
-(the default learner, 2026-12-14; the same run as seed 2 of `emrl reproduce --seeds 8
---first-seed 0 --tasks pendulum/swingup --actors softmax --no-figures --grid actor_memory=0.8`):
-the deterministic actor succeeds from none of the 30 evaluation starts after episodes 1-8,
-from 83-87% after episodes 9-10 and from all of them and from hanging still after episodes
-11-20; its return from hanging still rises from 16 to 415 (episode 12) and its mean
-evaluation return from 149 to 555; the critic's correlation with Monte-Carlo returns is
-0.98 after episodes 11-13 (it falls below 0.5 after some episodes once the policy is solved).
+Measured with `emrl train pendulum swingup --episodes 20 --seed 0` on the development machine
+(the default learner, 2026-12-15; the same run as seed 0 of `emrl reproduce --seeds 8
+--first-seed 0 --tasks pendulum/swingup --actors softmax --no-figures --set
+model_samples=6000`): the deterministic actor succeeds from none of the 30 evaluation starts
+after episodes 1-8, from 70-80% after episodes 9-10 and from at least 97% of them and from
+hanging still after episodes 11-20; its return from hanging still rises from 5 to 411
+(episode 12) and its mean evaluation return from 100 to 557; the critic's correlation with
+Monte-Carlo returns is 0.97-0.99 after episodes 8-13 (it falls below 0.5 after some episodes
+once the policy is solved).
 The run is chosen where the policy is steady around the episode tested (its
 success dips after some episodes on other seeds, see the README), so that last-bit
 differences of BLAS and libm on other machines, which change a run a little, do not turn the
@@ -24,7 +25,7 @@ from emrl.config import default_config
 
 
 def test_pendulum_learns_to_swing_up_and_balance():
-    rows = run.train(default_config("pendulum", "swingup"), seed=2, episodes=12)
+    rows = run.train(default_config("pendulum", "swingup"), seed=0, episodes=12)
     first, last = rows[0], rows[-1]
     assert first["success_fraction"] == 0.0
     assert last["success_fraction"] >= 0.8 and last["hanging_success"]
