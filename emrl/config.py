@@ -62,11 +62,12 @@ class AgentConfig:
     # buffer: the cost of an episode once the buffer is full, spent early on fewer
     # transitions); 0: model_sweeps passes always (the default until 2026-12-15). The
     # model of the first episodes had seen each transition only 3 times. Critic benchmark
-    # (README), episode 5, correlation / resolved slope sign: 0.93 / 0.91 against 0.85 /
-    # 0.82. Pendulum, tuning seeds 20-27 / 0-7, median episodes to success (sum), mean
-    # success over the last 10 of 40, all 8/8 solved (emrl reproduce --seeds 8 --first-seed
-    # 20 --tasks pendulum/swingup --actors softmax --no-figures --set model_samples=6000):
-    # 13.5 (114), 1.00 / 13 (112), 0.99 against 13 (122), 0.99 / 13 (112), 0.98 [here]
+    # (README), episode 5, correlation / resolved slope sign, 16 seeds, the same episodes
+    # (--same-episodes): 0.89 / 0.89 against 0.88 / 0.84. Pendulum, tuning seeds 20-27 /
+    # 0-7, median episodes to success (sum), mean success over the last 10 of 40, all 8/8
+    # solved (emrl reproduce --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors
+    # softmax --no-figures --set model_samples=6000): 13.5 (114), 1.00 / 13 (112), 0.99
+    # against 13 (122), 0.99 / 13 (112), 0.98 [here]
     model_batch: int = 20  # samples per M-step of those passes (50: 2/4 seeds solved) [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
