@@ -3,6 +3,7 @@
     python benchmarks/critic_accuracy.py [--episodes 10] [--seeds 2] [--variants a,b]
                                          [--show 1,3,5,10] [--set KEY=VALUE ...] [--decompose]
                                          [--pairs 40] [--states 40] [--test-seeds 1000,...]
+                                         [--same-episodes]
 
 Prints, per variant, after each episode: correlation and RMSE of the critic's Q with
 Monte-Carlo Q at fixed test pairs (x, u), and the fraction of test states where the slope
@@ -16,6 +17,9 @@ Carlo; `--decompose` then takes about 4x longer than the rest).
 With --decompose (V + model variants), at the shown episodes also the resolved sign with the
 true outcome of the held action in place of the learned model ("true model"), with
 Monte-Carlo V in place of the learned V ("MC V"), and with both ("both true", a check).
+The behaviour's noise and the critic's replay share one generator a seed, so variants that
+replay differently learn from different episodes; `--same-episodes` gives the behaviour its
+own, and every variant of a seed learns from the same episodes (compare variants with it).
 The protocol is in emrl/critic_benchmark.py.
 """
 
