@@ -284,15 +284,33 @@ def test_model_depth_looks_ahead_with_the_actor_on_the_model_then_reads_v():
         dataclasses.replace(config, advantage_model=False)
 
 
-def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
-    config = with_overrides(default_config("pendulum", "swingup"), {"value_replay": "2"})
+def replay_two_episodes(config, seed: int, check) -> list[int]:
+    """A fresh critic of `config` replays two episodes of `_RandomActor`; `check(critic,
+    lengths, x, y, batch_size)` sees each V `partial_fit` call first, `lengths` holding the
+    decision steps of the episodes run so far. Returns those lengths."""
     critic = Critic(config, 5.0)
-    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(2)})
-    rng = np.random.default_rng(2)
-    checked = []
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(seed)})
+    rng = np.random.default_rng(seed)
     original = critic.v_net.partial_fit
+    lengths = []
 
     def checking(x, y, weight=1.0, manage_units=True, batch_size=1):
+        check(critic, lengths, x, y, batch_size)
+        return original(x, y, weight=weight, manage_units=manage_units, batch_size=batch_size)
+
+    critic.v_net.partial_fit = checking
+    for _ in range(2):
+        data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
+        lengths.append(data["rewards"].size)
+        critic.replay(data, lambda states: np.zeros(len(states)), rng)
+    return lengths
+
+
+def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
+    config = with_overrides(default_config("pendulum", "swingup"), {"value_replay": "2"})
+    checked = []
+
+    def check(critic, lengths, x, y, batch_size):
         s = critic.state_scale.size
         if len(x) == len(critic.buffer):  # a pass over the buffer: targets with V as it is now
             buffer = critic.buffer
@@ -302,12 +320,8 @@ def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
             np.testing.assert_array_equal(np.asarray(x)[order], expected[np.lexsort(expected.T)])
             np.testing.assert_allclose(np.sort(np.ravel(y)), np.sort(targets), rtol=1e-12)
             checked.append(batch_size)
-        return original(x, y, weight=weight, manage_units=manage_units, batch_size=batch_size)
 
-    critic.v_net.partial_fit = checking
-    for _ in range(2):
-        critic.replay(run.run_episode(env, _RandomActor(config, rng), rng).arrays(),
-                      lambda states: np.zeros(len(states)), rng)
+    replay_two_episodes(config, 2, check)
     assert checked == [config.replay_batch] * 4  # two passes an episode
     with pytest.raises(ValueError, match="value_replay"):
         dataclasses.replace(config, value_replay=-1)
@@ -316,13 +330,9 @@ def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
 def test_value_replay_lambda_targets_are_lambda_returns_within_each_buffered_episode():
     config = with_overrides(default_config("pendulum", "swingup"),
                             {"value_replay": "1", "value_replay_lambda": "0.9"})
-    critic = Critic(config, 5.0)
-    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(3)})
-    rng = np.random.default_rng(3)
     seen = []
-    original = critic.v_net.partial_fit
 
-    def checking(x, y, weight=1.0, manage_units=True, batch_size=1):
+    def check(critic, lengths, x, y, batch_size):
         if len(x) == len(critic.buffer) == 2 * lengths[0]:  # the second episode's buffer pass
             s = critic.state_scale.size
             rewards, discounts = critic.buffer[:, s + 1], critic.buffer[:, s + 2]
@@ -335,14 +345,8 @@ def test_value_replay_lambda_targets_are_lambda_returns_within_each_buffered_epi
             np.testing.assert_allclose(np.sort(np.ravel(y)), np.sort(expected), rtol=1e-12)
             assert not np.allclose(np.sort(expected), np.sort(one_return))
             seen.append(len(x))
-        return original(x, y, weight=weight, manage_units=manage_units, batch_size=batch_size)
 
-    critic.v_net.partial_fit = checking
-    lengths = []
-    for _ in range(2):
-        data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
-        lengths.append(data["rewards"].size)
-        critic.replay(data, lambda states: np.zeros(len(states)), rng)
+    lengths = replay_two_episodes(config, 3, check)
     assert seen == [2 * lengths[0]]
     with pytest.raises(ValueError, match="value_replay_lambda"):
         dataclasses.replace(config, value_replay_lambda=1.5)
