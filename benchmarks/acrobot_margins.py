@@ -9,7 +9,9 @@ within 0.2 rad of the upright for the last 2 s of 10 s; `emrl.evaluation`):
 - an NGnet of the actor's config (the default's, and one of a single linear unit) fitted to
   the LQR's torque by `--iterations` batch EM iterations at `--states` states that the LQR
   itself visits from the task's starts with N(0, 2^2) N m noise (its output RMSE at other such
-  states beside it).
+  states beside it), with the actor's inputs (angles as (cos, sin)) and with raw angles, at
+  the actor's ridge (`actor_net.ridge`, relative to each unit's covariance trace) and
+  smaller ones.
 If the LQR fails once one gain moves by 20%, a balancing policy must get the gains' combination
 right to better than that, and an actor fitted to a soft-max target must too.
 """
@@ -29,6 +31,7 @@ from suite.controllers import AcrobotLQR
 
 _GAINS = ("q1", "q2", "q1dot", "q2dot")
 _VISIT_STEPS = 300  # 3 s rollouts of the noisy LQR for the fit's states
+_RIDGES = (1e-2, 1e-4, 1e-6)  # the actor's relative ridge (its default first), and smaller
 
 
 def perturbed_policies(lqr: AcrobotLQR, rng: np.random.Generator) -> dict:
@@ -103,17 +106,21 @@ def main() -> None:
     order = rng.permutation(states.shape[0])
     train, test = states[order[:args.states]], states[order[args.states:][:1000]]
     config = config_lib.default_config("acrobot", "balance")
-    features = StateFeatures(config.state_scale, config.periodic_inputs)
-    nets = {"actor NGnet (default config)": config.actor_net,
-            "one linear unit": dataclasses.replace(config.actor_net, init_width=100.0,
-                                                   max_units=1)}
-    for name, net_config in nets.items():
-        net, policy = fitted_policy(net_config, features, train, lqr.batch(train),
-                                    args.iterations, lqr.umax)
-        rmse = np.sqrt(np.mean((policy(test) - lqr.batch(test)) ** 2))
-        report(f"{name}, fitted", policy, f"   {net.n_units} units, RMSE {rmse:.2f} N m "
-               f"(LQR's std {lqr.batch(test).std():.2f})")
-
+    for periodic in (config.periodic_inputs, not config.periodic_inputs):
+        features = StateFeatures(config.state_scale, periodic)
+        inputs = "angles as (cos, sin)" if periodic else "raw angles"
+        for ridge in _RIDGES:
+            net_config = dataclasses.replace(config.actor_net, ridge=ridge)
+            nets = {"actor NGnet": net_config,
+                    "one linear unit": dataclasses.replace(net_config, init_width=100.0,
+                                                           max_units=1)}
+            for name, fit_config in nets.items():
+                net, policy = fitted_policy(fit_config, features, train, lqr.batch(train),
+                                            args.iterations, lqr.umax)
+                rmse = np.sqrt(np.mean((policy(test) - lqr.batch(test)) ** 2))
+                report(f"{name}, ridge {ridge:g}", policy,
+                       f"   {inputs}, {net.n_units} units, RMSE {rmse:.2f} N m (LQR's std "
+                       f"{lqr.batch(test).std():.2f})")
 
 if __name__ == "__main__":
     main()
