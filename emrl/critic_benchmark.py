@@ -31,6 +31,7 @@ from suite import controllers, rollout
 BEHAVIOUR_NOISE = 4.0  # N m: enough to topple the pendulum now and then, so tests see swings
 MC_ROLLOUTS = 16
 HORIZON_SECONDS = 5.0  # Monte-Carlo returns are truncated here (gamma^500 = 0.007)
+MAX_ROLLOUTS = 4096  # rollouts at once: --decompose on 640 pooled states had needed 24 GB
 
 _Q_FORM = dict(advantage_critic="false", advantage_model="false")
 VARIANTS = {  # config overrides on the pendulum's defaults, as `emrl train --set` takes them
@@ -78,11 +79,24 @@ def monte_carlo_returns(env, reference, states: np.ndarray, actions: np.ndarray 
                         hold: int, gamma: float, seed: int) -> np.ndarray:
     """Discounted returns (n, MC_ROLLOUTS) of rollouts holding `actions` for `hold` steps,
     then the policy; `actions` None: the policy from the start (returns of V, not Q). Rollout
-    r of every state uses the same noise (common random numbers).
+    r of every state uses the same noise (common random numbers). At most MAX_ROLLOUTS
+    rollouts run at once (each holds a MuJoCo MjData).
     """
-    umax = env.physics.torque_limit()
     steps = int(round(HORIZON_SECONDS / env.control_timestep()))
     noise = np.random.default_rng(seed).standard_normal((MC_ROLLOUTS, steps))
+    chunk = max(1, MAX_ROLLOUTS // MC_ROLLOUTS)
+    return np.concatenate([
+        _returns_from(env, reference, states[start:start + chunk],
+                      None if actions is None else actions[start:start + chunk], hold, gamma,
+                      noise)
+        for start in range(0, states.shape[0], chunk)])
+
+
+def _returns_from(env, reference, states: np.ndarray, actions: np.ndarray | None, hold: int,
+                  gamma: float, noise: np.ndarray) -> np.ndarray:
+    """`monte_carlo_returns` of one batch of states, with the rollouts' noise (R, steps)."""
+    umax = env.physics.torque_limit()
+    steps = noise.shape[1]
     n = states.shape[0]
     qpos0 = np.repeat(states[:, :1], MC_ROLLOUTS, axis=0)
     qvel0 = np.repeat(states[:, 1:], MC_ROLLOUTS, axis=0)

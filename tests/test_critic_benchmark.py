@@ -2,8 +2,10 @@
 
 import numpy as np
 
+import suite
 from emrl import critic_benchmark as cb
 from emrl import run
+from suite import controllers
 
 
 def test_holding_the_action_makes_its_effect_visible_to_monte_carlo():
@@ -72,3 +74,15 @@ def test_same_episodes_gives_every_variant_the_same_behaviour_episodes(monkeypat
             actions[same, value_replay] = np.concatenate(seen)
     np.testing.assert_array_equal(actions[True, "0"], actions[True, "3"])
     assert not np.array_equal(actions[False, "0"], actions[False, "3"])
+
+
+def test_monte_carlo_returns_in_chunks_equal_them_at_once(monkeypatch):
+    env = suite.load("pendulum", "swingup")
+    reference = controllers.reference_policy(env)
+    states = np.random.default_rng(5).uniform(-1.0, 1.0, (5, 2))
+    actions = np.linspace(-4.0, 4.0, 5)
+    at_once = cb.monte_carlo_returns(env, reference, states, actions, 10, 0.99, seed=6)
+    monkeypatch.setattr(cb, "MAX_ROLLOUTS", 2 * cb.MC_ROLLOUTS)  # 2 states a batch
+    chunked = cb.monte_carlo_returns(env, reference, states, actions, 10, 0.99, seed=6)
+    assert at_once.shape == (5, cb.MC_ROLLOUTS)
+    np.testing.assert_array_equal(chunked, at_once)
