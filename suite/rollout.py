@@ -82,12 +82,38 @@ def batch_rollout(env: control.Environment, policy: Callable[[np.ndarray], np.nd
     Returns "qpos" (B, n_steps + 1, nq), "qvel", "actions" (B, n_steps, nu) and "rewards"
     (B, n_steps), the task's reward of each state after its step.
     """
+    model = env.physics.model.ptr
+    spare = _spare_data(env.physics, model)
+    datas = [spare.pop() for _ in range(min(qpos0.shape[0], len(spare)))]
+    for data in datas:
+        mujoco.mj_resetData(model, data)  # as a fresh MjData: mj_makeData resets it too
+    datas += [mujoco.MjData(model) for _ in range(qpos0.shape[0] - len(datas))]
+    try:
+        return _run_batch(env, policy, model, datas, qpos0, qvel0, n_steps)
+    finally:
+        spare.extend(datas)
+
+
+def _spare_data(physics, model) -> list:
+    """The MjData of `model` that batch rollouts on `physics` made and gave back.
+
+    Made afresh each call, thousands a call (the critic benchmark's Monte Carlo) grew the
+    heap by ~0.4 MB a rollout, never returned, until 24 GB ran out; reused, they stay.
+    """
+    owner, spare = getattr(physics, "_spare_rollout_data", (None, []))
+    if owner is not model:
+        spare = []
+        physics._spare_rollout_data = (model, spare)
+    return spare
+
+
+def _run_batch(env, policy, model, datas: list, qpos0: np.ndarray, qvel0: np.ndarray,
+               n_steps: int) -> dict[str, np.ndarray]:
+    """`batch_rollout` on the MjData given, one a start."""
     physics = env.physics
-    model = physics.model.ptr
     n_sub_steps = int(round(env.control_timestep() / physics.timestep()))
     low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
     batch = qpos0.shape[0]
-    datas = [mujoco.MjData(model) for _ in range(batch)]
     qpos = np.empty((batch, n_steps + 1, model.nq))
     qvel = np.empty((batch, n_steps + 1, model.nv))
     actions = np.empty((batch, n_steps, model.nu))

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import suite
+from suite import rollout
 
 # Doya (2000) pendulum and Spong (1995) acrobot, as documented in models/*.xml.
 PENDULUM = dict(m=1.0, l=1.0, g=9.8, mu=0.01, umax=5.0)
@@ -156,3 +157,21 @@ def test_unknown_names_list_the_valid_ones():
     with pytest.raises(ValueError, match="init must be one of"):
         suite.load("pendulum", "swingup", task_kwargs={"init": "sideways"})
     assert ("pendulum", "swingup") in suite.ALL_TASKS and ("acrobot", "balance") in suite.ALL_TASKS
+
+
+def test_batch_rollouts_reuse_their_mujoco_data_and_give_the_same_trajectories():
+    env = suite.load("acrobot", "balance")
+    qpos0 = np.random.default_rng(0).uniform(-0.3, 0.3, (6, 2))
+    qvel0 = np.zeros((6, 2))
+
+    def policy(observations):
+        return -10.0 * observations[:, 1:2]
+
+    first = rollout.batch_rollout(env, policy, qpos0, qvel0, 50)
+    spare = list(env.physics._spare_rollout_data[1])
+    assert len(spare) == 6
+    again = rollout.batch_rollout(env, policy, qpos0[:4], qvel0[:4], 50)  # 4 of the 6, reset
+    reused = env.physics._spare_rollout_data[1]
+    assert len(reused) == 6 and all(any(data is old for old in spare) for data in reused)
+    for key in ("qpos", "qvel", "actions", "rewards"):
+        np.testing.assert_array_equal(again[key], first[key][:4])
