@@ -31,7 +31,7 @@ from suite import controllers, rollout
 BEHAVIOUR_NOISE = 4.0  # N m: enough to topple the pendulum now and then, so tests see swings
 MC_ROLLOUTS = 16
 HORIZON_SECONDS = 5.0  # Monte-Carlo returns are truncated here (gamma^500 = 0.007)
-MAX_ROLLOUTS = 4096  # rollouts at once: --decompose on 640 pooled states had needed 24 GB
+MAX_ROLLOUTS = 1024  # rollouts at once, an MjData of ~1.8 MB each (--decompose: 1280 x 16)
 
 _Q_FORM = dict(advantage_critic="false", advantage_model="false")
 VARIANTS = {  # config overrides on the pendulum's defaults, as `emrl train --set` takes them
