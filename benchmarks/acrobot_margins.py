@@ -122,5 +122,6 @@ def main() -> None:
                        f"   {inputs}, {net.n_units} units, RMSE {rmse:.2f} N m (LQR's std "
                        f"{lqr.batch(test).std():.2f})")
 
+
 if __name__ == "__main__":
     main()
