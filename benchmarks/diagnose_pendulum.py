@@ -14,8 +14,10 @@ and the actor's torque at rest hanging.
 
 `oracle`: the soft-max actor learning as in training, but with the learned critic replaced by
 Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then follow it for
-3 s): separates what the actor can do from what the critic gives it. `--task
-acrobot/balance` does the same on the acrobot.
+3 s): separates what the actor can do from what the critic gives it. As in training, the
+actor is fitted at the last `actor_replay` decision states of all episodes so far
+(`--set actor_replay=0`: the episode's states only, as this diagnosis did before
+2026-12-15). `--task acrobot/balance` does the same on the acrobot.
 
 `critic`: training as usual; after each episode the deterministic actor is evaluated next to
 two policies read off the learned critic at each step, over the actor's quadrature grid of u:
@@ -64,6 +66,7 @@ from suite import rollout
 from diagnose_acrobot import lookahead  # the script beside this one
 
 _HORIZON = 300  # control steps of the oracle's returns
+_ORACLE_ROLLOUTS = 2048
 
 
 def energy(folder: str) -> None:
@@ -89,6 +92,11 @@ class OracleCritic:
         self.agent, self.env = agent, env
 
     def q_grid(self, states: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        chunk = max(1, _ORACLE_ROLLOUTS // grid.size)  # rollouts at once, an MjData each
+        return np.concatenate([self._q_grid(states[start:start + chunk], grid)
+                               for start in range(0, states.shape[0], chunk)])
+
+    def _q_grid(self, states: np.ndarray, grid: np.ndarray) -> np.ndarray:
         n, j, hold = states.shape[0], grid.size, self.agent.config.hold
         nq = states.shape[1] // 2
         first = np.tile(grid, n)[:, None]
@@ -115,10 +123,16 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str) -> None:
     agent = Agent(cfg, env.physics.torque_limit())
     eval_env = suite.load(domain, task_name)
     critic = OracleCritic(agent, eval_env)
+    visited = []
     for number in range(1, episodes + 1):
         data = run.run_episode(env, agent, rng).arrays()
-        agent.actor.learn(data["states"][:-1], data["actions"], data["log_densities"], critic,
-                          rng)
+        visited.append(data["states"][:-1])
+        if cfg.actor_replay:  # the last decision states of all episodes, as the learner
+            agent.actor.learn(np.concatenate(visited)[-cfg.actor_replay:], None, None, critic,
+                              rng)
+        else:
+            agent.actor.learn(data["states"][:-1], data["actions"], data["log_densities"],
+                              critic, rng)
         result = evaluation.evaluate(eval_env, domain, agent.deterministic_policy)
         hanging = (f", hanging {'yes' if result.hanging_success else 'no'}"
                    if domain == "pendulum" else "")
