@@ -1,6 +1,7 @@
 """How exact must a balancing policy of the acrobot be? The LQR perturbed, and fitted by NGnets.
 
     python benchmarks/acrobot_margins.py [--states 2000] [--iterations 20] [--seed 0]
+                                         [--no-softmax]
 
 Each policy is evaluated as the learner is, on the task's 30 fixed starts (balanced: both links
 within 0.2 rad of the upright for the last 2 s of 10 s; `emrl.evaluation`):
@@ -11,7 +12,13 @@ within 0.2 rad of the upright for the last 2 s of 10 s; `emrl.evaluation`):
   itself visits from the task's starts with N(0, 2^2) N m noise (its output RMSE at other such
   states beside it), with the actor's inputs (angles as (cos, sin)) and with raw angles, at
   the actor's ridge (`actor_net.ridge`, relative to each unit's covariance trace) and
-  smaller ones.
+  smaller ones;
+- the same NGnet fitted as the soft-max actor is (`NGnet.fit_grid`, the quadrature of (18)) to
+  the soft-max (14) of the LQR's own Q at those states, on the actor's grid of u and a finer
+  one: Q(x, u_j) = the discounted return of u_j held for `hold` steps, then the LQR, over 3 s
+  (near Q* where the LQR is near optimal). The actor's target can be no better than this
+  (`--no-softmax` skips it: most of the run's ~10 min on one
+  core).
 If the LQR fails once one gain moves by 20%, a balancing policy must get the gains' combination
 right to better than that, and an actor fitted to a soft-max target must too.
 """
@@ -32,6 +39,9 @@ from suite.controllers import AcrobotLQR
 _GAINS = ("q1", "q2", "q1dot", "q2dot")
 _VISIT_STEPS = 300  # 3 s rollouts of the noisy LQR for the fit's states
 _RIDGES = (1e-2, 1e-4, 1e-6)  # the actor's relative ridge (its default first), and smaller
+_Q_STEPS = 300  # 3 s returns of Q_LQR, as the oracle critic of diagnose_pendulum.py
+_Q_BATCH = 256  # states whose Q_LQR rollouts run at once
+_GRIDS = (9, 41)  # u values of the soft-max target: the actor's quadrature_points, and finer
 
 
 def perturbed_policies(lqr: AcrobotLQR, rng: np.random.Generator) -> dict:
@@ -79,11 +89,39 @@ def fitted_policy(net_config, features: StateFeatures, train: np.ndarray, target
     return net, lambda observations: np.clip(net.predict(features(observations)), -umax, umax)
 
 
+def lqr_q(env, lqr: AcrobotLQR, states: np.ndarray, grid: np.ndarray, hold: int,
+          gamma: float) -> np.ndarray:
+    """Q_LQR(x, u_j) (N, J): u_j held for `hold` steps from x, then the LQR, for 3 s."""
+    values = []
+    for start in range(0, states.shape[0], _Q_BATCH):
+        batch = states[start:start + _Q_BATCH]
+        first = np.tile(grid, batch.shape[0])[:, None]
+        clock = {"step": 0}
+
+        def policy(observations):
+            clock["step"] += 1
+            return first if clock["step"] <= hold else lqr.batch(observations)
+
+        out = rollout.batch_rollout(env, policy, np.repeat(batch[:, :2], grid.size, axis=0),
+                                    np.repeat(batch[:, 2:], grid.size, axis=0), _Q_STEPS)
+        values.append((out["rewards"] @ gamma ** np.arange(_Q_STEPS)).reshape(-1, grid.size))
+    return np.concatenate(values)
+
+
+def softmax(q: np.ndarray, temperature: float) -> np.ndarray:
+    """pi(u_j|x) ~ exp(Q(x, u_j)/T) (14), normalised per state."""
+    log_pi = q / temperature
+    pi = np.exp(log_pi - log_pi.max(axis=1, keepdims=True))
+    return pi / pi.sum(axis=1, keepdims=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=2000)
     parser.add_argument("--iterations", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-softmax", action="store_true",
+                        help="skip the fits to the soft-max of Q_LQR (the slow part)")
     args = parser.parse_args()
     if args.states < 10 or args.iterations < 1:
         parser.error("--states must be >= 10 and --iterations >= 1")
@@ -121,6 +159,25 @@ def main() -> None:
                 report(f"{name}, ridge {ridge:g}", policy,
                        f"   {inputs}, {net.n_units} units, RMSE {rmse:.2f} N m (LQR's std "
                        f"{lqr.batch(test).std():.2f})")
+    if args.no_softmax:
+        return
+    features = StateFeatures(config.state_scale, config.periodic_inputs)
+    for points in _GRIDS:
+        grid = np.linspace(-lqr.umax, lqr.umax, points)
+        pi = softmax(lqr_q(env, lqr, train, grid, config.hold, config.gamma), config.temperature)
+        target = pi @ grid
+        print(f"soft-max of Q_LQR on {points} u values (T = {config.temperature:g}): its mean "
+              f"is {np.sqrt(np.mean((target - lqr.batch(train)[:, 0]) ** 2)):.2f} N m (RMSE) "
+              "from the LQR's torque", flush=True)
+        for ridge in _RIDGES:
+            net = NGnet(features.dim, 1, dataclasses.replace(config.actor_net, ridge=ridge))
+            inputs = features(train)
+            net.produce(inputs, target[:, None])
+            net.fit_grid(inputs, grid, pi, n_iter=args.iterations, tol=0.0)
+            rmse = np.sqrt(np.mean((net.predict(inputs)[:, 0] - target) ** 2))
+            report(f"  fitted as the actor, ridge {ridge:g}",
+                   lambda o, net=net: np.clip(net.predict(features(o)), -lqr.umax, lqr.umax),
+                   f"   {net.n_units} units, RMSE {rmse:.2f} N m to the soft-max mean")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
     python benchmarks/diagnose_pendulum.py energy RUN_FOLDER
     python benchmarks/diagnose_pendulum.py oracle [--episodes 12] [--seed 0] [--set K=V ...]
-                                          [--task acrobot/balance]
+                                          [--task acrobot/balance] [--follow lqr]
     python benchmarks/diagnose_pendulum.py critic [--episodes 30] [--seed 0] [--set K=V ...]
     python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER [REPRODUCE_FOLDER ...]
     python benchmarks/diagnose_pendulum.py fit RUN_FOLDER [--iterations 5]
@@ -17,7 +17,11 @@ Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then 
 3 s): separates what the actor can do from what the critic gives it. As in training, the
 actor is fitted at the last `actor_replay` decision states of all episodes so far
 (`--set actor_replay=0`: the episode's states only, as this diagnosis did before
-2026-12-15). `--task acrobot/balance` does the same on the acrobot.
+2026-12-15). `--task acrobot/balance` does the same on the acrobot; with `--follow lqr` there,
+the oracle's Q follows the LQR of suite.controllers after the held u instead of the actor (Q of
+a policy that balances, near Q*): whether the actor, given that target at its own states,
+learns to balance. Each episode also prints the RMSE of the actor's output to its soft-max
+mean target at the states it was fitted at.
 
 `critic`: training as usual; after each episode the deterministic actor is evaluated next to
 two policies read off the learned critic at each step, over the actor's quadrature grid of u:
@@ -62,6 +66,7 @@ from emrl import evaluation, reproduce, run
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from suite import rollout
+from suite.controllers import AcrobotLQR
 
 from diagnose_acrobot import lookahead  # the script beside this one
 
@@ -86,15 +91,25 @@ def energy(folder: str) -> None:
 
 
 class OracleCritic:
-    """Monte-Carlo Q of the agent's current deterministic actor, for the actor's quadrature."""
+    """Monte-Carlo Q for the actor's quadrature: u held, then `follow` (default: the agent's
+    current deterministic actor)."""
 
-    def __init__(self, agent: Agent, env):
+    def __init__(self, agent: Agent, env, follow=None):
         self.agent, self.env = agent, env
+        self.follow = follow or agent.deterministic_policy
+        self._last = None
 
     def q_grid(self, states: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        """Q (N, J) at states and grid; the last call's answer again if asked again (the
+        misfit printed after each fit reads the target the fit was given, not a new one)."""
+        last = self._last
+        if last and np.array_equal(last[0], states) and np.array_equal(last[1], grid):
+            return last[2]
         chunk = max(1, _ORACLE_ROLLOUTS // grid.size)  # rollouts at once, an MjData each
-        return np.concatenate([self._q_grid(states[start:start + chunk], grid)
-                               for start in range(0, states.shape[0], chunk)])
+        q = np.concatenate([self._q_grid(states[start:start + chunk], grid)
+                            for start in range(0, states.shape[0], chunk)])
+        self._last = (states.copy(), grid.copy(), q)
+        return q
 
     def _q_grid(self, states: np.ndarray, grid: np.ndarray) -> np.ndarray:
         n, j, hold = states.shape[0], grid.size, self.agent.config.hold
@@ -106,7 +121,7 @@ class OracleCritic:
             clock["step"] += 1
             if clock["step"] <= hold:
                 return first
-            return self.agent.deterministic_policy(observations)
+            return self.follow(observations)
 
         out = rollout.batch_rollout(self.env, policy, np.repeat(states[:, :nq], j, axis=0),
                                     np.repeat(states[:, nq:], j, axis=0), _HORIZON)
@@ -114,31 +129,37 @@ class OracleCritic:
         return (out["rewards"] @ discounts).reshape(n, j)
 
 
-def oracle(episodes: int, seed: int, overrides: dict, task: str) -> None:
+def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str) -> None:
     domain, task_name = task.split("/")
+    if follow == "lqr" and domain != "acrobot":
+        raise ValueError("--follow lqr needs --task acrobot/balance")
     cfg = config_lib.with_overrides(config_lib.default_config(domain, task_name),
                                     {"online_critic": "false", **overrides})
     rng = np.random.default_rng(seed)
     env = run.make_env(cfg, int(rng.integers(2**31)))
     agent = Agent(cfg, env.physics.torque_limit())
     eval_env = suite.load(domain, task_name)
-    critic = OracleCritic(agent, eval_env)
+    critic = OracleCritic(agent, eval_env,
+                          AcrobotLQR(eval_env).batch if follow == "lqr" else None)
     visited = []
     for number in range(1, episodes + 1):
         data = run.run_episode(env, agent, rng).arrays()
         visited.append(data["states"][:-1])
         if cfg.actor_replay:  # the last decision states of all episodes, as the learner
-            agent.actor.learn(np.concatenate(visited)[-cfg.actor_replay:], None, None, critic,
-                              rng)
+            states = np.concatenate(visited)[-cfg.actor_replay:]
+            agent.actor.learn(states, None, None, critic, rng)
         else:
-            agent.actor.learn(data["states"][:-1], data["actions"], data["log_densities"],
-                              critic, rng)
+            states = data["states"][:-1]
+            agent.actor.learn(states, data["actions"], data["log_densities"], critic, rng)
+        grid, pi = agent.actor.target_policy(states, critic)
+        misfit = np.sqrt(np.mean((agent.actor.deterministic(states) - pi @ grid) ** 2))
         result = evaluation.evaluate(eval_env, domain, agent.deterministic_policy)
         hanging = (f", hanging {'yes' if result.hanging_success else 'no'}"
                    if domain == "pendulum" else "")
         print(f"episode {number:>3}: success {result.success_fraction:.2f}{hanging}, solved "
               f"{'yes' if result.solved else 'no'}, evaluation return "
-              f"{result.mean_return:.0f}", flush=True)
+              f"{result.mean_return:.0f}, actor {agent.actor.net.n_units} units, "
+              f"{misfit:.2f} from its target (RMSE)", flush=True)
 
 
 def _pendulum_training(seed: int, overrides: dict):
@@ -274,6 +295,8 @@ def main() -> None:
     oracle_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     oracle_parser.add_argument("--task", default="pendulum/swingup",
                                choices=("pendulum/swingup", "acrobot/balance"))
+    oracle_parser.add_argument("--follow", default="actor", choices=("actor", "lqr"),
+                               help="after the held u, Q follows the actor or the LQR (acrobot)")
     critic_parser = commands.add_parser("critic")
     critic_parser.add_argument("--episodes", type=int, default=30)
     critic_parser.add_argument("--seed", type=int, default=0)
@@ -298,7 +321,8 @@ def main() -> None:
         elif args.command == "upright":
             upright(args.episodes, args.seed, config_lib.parse_overrides(args.set))
         elif args.command == "oracle":
-            oracle(args.episodes, args.seed, config_lib.parse_overrides(args.set), args.task)
+            oracle(args.episodes, args.seed, config_lib.parse_overrides(args.set), args.task,
+                   args.follow)
         else:
             critic_policies(args.episodes, args.seed, config_lib.parse_overrides(args.set))
     except ValueError as error:  # a bad folder or --set: one line, not a traceback
