@@ -36,11 +36,11 @@ from emrl.ngnet import NGnet
 from suite import rollout
 from suite.controllers import AcrobotLQR
 
+from diagnose_pendulum import held_q  # the script beside this one: Q of a held u, then a policy
+
 _GAINS = ("q1", "q2", "q1dot", "q2dot")
 _VISIT_STEPS = 300  # 3 s rollouts of the noisy LQR for the fit's states
 _RIDGES = (1e-2, 1e-4, 1e-6)  # the actor's relative ridge (its default first), and smaller
-_Q_STEPS = 300  # 3 s returns of Q_LQR, as the oracle critic of diagnose_pendulum.py
-_Q_BATCH = 256  # states whose Q_LQR rollouts run at once
 _GRIDS = (9, 41)  # u values of the soft-max target: the actor's quadrature_points, and finer
 
 
@@ -87,25 +87,6 @@ def fitted_policy(net_config, features: StateFeatures, train: np.ndarray, target
     net.produce(inputs, targets)
     net.fit(inputs, targets, n_iter=iterations, tol=0.0)
     return net, lambda observations: np.clip(net.predict(features(observations)), -umax, umax)
-
-
-def lqr_q(env, lqr: AcrobotLQR, states: np.ndarray, grid: np.ndarray, hold: int,
-          gamma: float) -> np.ndarray:
-    """Q_LQR(x, u_j) (N, J): u_j held for `hold` steps from x, then the LQR, for 3 s."""
-    values = []
-    for start in range(0, states.shape[0], _Q_BATCH):
-        batch = states[start:start + _Q_BATCH]
-        first = np.tile(grid, batch.shape[0])[:, None]
-        clock = {"step": 0}
-
-        def policy(observations):
-            clock["step"] += 1
-            return first if clock["step"] <= hold else lqr.batch(observations)
-
-        out = rollout.batch_rollout(env, policy, np.repeat(batch[:, :2], grid.size, axis=0),
-                                    np.repeat(batch[:, 2:], grid.size, axis=0), _Q_STEPS)
-        values.append((out["rewards"] @ gamma ** np.arange(_Q_STEPS)).reshape(-1, grid.size))
-    return np.concatenate(values)
 
 
 def softmax(q: np.ndarray, temperature: float) -> np.ndarray:
@@ -164,7 +145,8 @@ def main() -> None:
     features = StateFeatures(config.state_scale, config.periodic_inputs)
     for points in _GRIDS:
         grid = np.linspace(-lqr.umax, lqr.umax, points)
-        pi = softmax(lqr_q(env, lqr, train, grid, config.hold, config.gamma), config.temperature)
+        q = held_q(env, train, grid, config.hold, config.gamma, lqr.batch)  # 3 s returns
+        pi = softmax(q, config.temperature)
         target = pi @ grid
         print(f"soft-max of Q_LQR on {points} u values (T = {config.temperature:g}): its mean "
               f"is {np.sqrt(np.mean((target - lqr.batch(train)[:, 0]) ** 2)):.2f} N m (RMSE) "

@@ -90,6 +90,29 @@ def energy(folder: str) -> None:
     print(f"torque at rest hanging: {policy(np.array([[-np.pi, 0.0]]))[0, 0]:.4f} N m")
 
 
+def held_q(env, states: np.ndarray, grid: np.ndarray, hold: int, gamma: float, follow,
+           horizon: int = _HORIZON) -> np.ndarray:
+    """Monte-Carlo Q(x, u_j) (N, J) of a deterministic task: u_j held for `hold` steps from
+    each state (angles then velocities), then the batch policy `follow`, for `horizon` steps;
+    at most `_ORACLE_ROLLOUTS` rollouts at once (an MjData each)."""
+    chunk = max(1, _ORACLE_ROLLOUTS // grid.size)
+    nq = states.shape[1] // 2
+    values = []
+    for start in range(0, states.shape[0], chunk):
+        batch = states[start:start + chunk]
+        first = np.tile(grid, batch.shape[0])[:, None]
+        clock = {"step": 0}
+
+        def policy(observations):
+            clock["step"] += 1
+            return first if clock["step"] <= hold else follow(observations)
+
+        out = rollout.batch_rollout(env, policy, np.repeat(batch[:, :nq], grid.size, axis=0),
+                                    np.repeat(batch[:, nq:], grid.size, axis=0), horizon)
+        values.append((out["rewards"] @ gamma ** np.arange(horizon)).reshape(-1, grid.size))
+    return np.concatenate(values)
+
+
 class OracleCritic:
     """Monte-Carlo Q for the actor's quadrature: u held, then `follow` (default: the agent's
     current deterministic actor)."""
@@ -105,28 +128,10 @@ class OracleCritic:
         last = self._last
         if last and np.array_equal(last[0], states) and np.array_equal(last[1], grid):
             return last[2]
-        chunk = max(1, _ORACLE_ROLLOUTS // grid.size)  # rollouts at once, an MjData each
-        q = np.concatenate([self._q_grid(states[start:start + chunk], grid)
-                            for start in range(0, states.shape[0], chunk)])
+        cfg = self.agent.config
+        q = held_q(self.env, states, grid, cfg.hold, cfg.gamma, self.follow)
         self._last = (states.copy(), grid.copy(), q)
         return q
-
-    def _q_grid(self, states: np.ndarray, grid: np.ndarray) -> np.ndarray:
-        n, j, hold = states.shape[0], grid.size, self.agent.config.hold
-        nq = states.shape[1] // 2
-        first = np.tile(grid, n)[:, None]
-        clock = {"step": 0}
-
-        def policy(observations):
-            clock["step"] += 1
-            if clock["step"] <= hold:
-                return first
-            return self.follow(observations)
-
-        out = rollout.batch_rollout(self.env, policy, np.repeat(states[:, :nq], j, axis=0),
-                                    np.repeat(states[:, nq:], j, axis=0), _HORIZON)
-        discounts = self.agent.config.gamma ** np.arange(_HORIZON)
-        return (out["rewards"] @ discounts).reshape(n, j)
 
 
 def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str) -> None:
