@@ -20,8 +20,9 @@ actor is fitted at the last `actor_replay` decision states of all episodes so fa
 2026-12-15). `--task acrobot/balance` does the same on the acrobot; with `--follow lqr` there,
 the oracle's Q follows the LQR of suite.controllers after the held u instead of the actor (Q of
 a policy that balances, near Q*): whether the actor, given that target at its own states,
-learns to balance. Each episode also prints the RMSE of the actor's output to its soft-max
-mean target at the states it was fitted at.
+learns to balance. Each episode also prints its number of decisions (with `fall_angle`, how
+soon it fell), and the RMSE of the actor's output to its soft-max mean target at the states
+it was fitted at.
 
 `critic`: training as usual; after each episode the deterministic actor is evaluated next to
 two policies read off the learned critic at each step, over the actor's quadrature grid of u:
@@ -161,7 +162,8 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str) ->
         result = evaluation.evaluate(eval_env, domain, agent.deterministic_policy)
         hanging = (f", hanging {'yes' if result.hanging_success else 'no'}"
                    if domain == "pendulum" else "")
-        print(f"episode {number:>3}: success {result.success_fraction:.2f}{hanging}, solved "
+        print(f"episode {number:>3} ({data['actions'].shape[0]} decisions): success "
+              f"{result.success_fraction:.2f}{hanging}, solved "
               f"{'yes' if result.solved else 'no'}, evaluation return "
               f"{result.mean_return:.0f}, actor {agent.actor.net.n_units} units, "
               f"{misfit:.2f} from its target (RMSE)", flush=True)
