@@ -17,7 +17,7 @@ within 0.2 rad of the upright for the last 2 s of 10 s; `emrl.evaluation`):
   the soft-max (14) of the LQR's own Q at those states, on the actor's grid of u and a finer
   one: Q(x, u_j) = the discounted return of u_j held for `hold` steps, then the LQR, over 3 s
   (near Q* where the LQR is near optimal). The actor's target can be no better than this
-  (`--no-softmax` skips it: most of the run's ~10 min on one
+  (`--no-softmax` skips it: most of the run's ~20 min on one
   core).
 If the LQR fails once one gain moves by 20%, a balancing policy must get the gains' combination
 right to better than that, and an actor fitted to a soft-max target must too.
