@@ -14,7 +14,8 @@ of `--test-seeds`: 4 episodes, or as many as hold that many states; pooled) are 
 every seed, so more seeds do not make the fractions finer; more states and more test seeds do
 (40 states: about 20 resolved; a test set of 160 pairs and 160 states takes ~1 min of Monte
 Carlo; `--decompose` then takes about 4x longer than the rest at 40 states, and far more on
-the pooled 640: 8 seeds at one shown episode ran over an hour, 2026-12-15).
+the pooled 640: 4 seeds at one shown episode took 34 min beside other jobs, 8 seeds ran
+over an hour, 2026-12-15).
 With --decompose (V + model variants), at the shown episodes also the resolved sign with the
 true outcome of the held action in place of the learned model ("true model"), with
 Monte-Carlo V in place of the learned V ("MC V"), and with both ("both true", a check).
