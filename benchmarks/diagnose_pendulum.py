@@ -3,6 +3,7 @@
     python benchmarks/diagnose_pendulum.py energy RUN_FOLDER
     python benchmarks/diagnose_pendulum.py oracle [--episodes 12] [--seed 0] [--set K=V ...]
                                           [--task acrobot/balance] [--follow lqr]
+                                          [--extra-starts N]
     python benchmarks/diagnose_pendulum.py critic [--episodes 30] [--seed 0] [--set K=V ...]
     python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER [REPRODUCE_FOLDER ...]
     python benchmarks/diagnose_pendulum.py fit RUN_FOLDER [--iterations 5]
@@ -22,7 +23,10 @@ the oracle's Q follows the LQR of suite.controllers after the held u instead of 
 a policy that balances, near Q*): whether the actor, given that target at its own states,
 learns to balance. Each episode also prints its number of decisions (with `fall_angle`, how
 soon it fell), and the RMSE of the actor's output to its soft-max mean target at the states
-it was fitted at.
+it was fitted at. `--extra-starts N` (acrobot): after each episode, N more 1 s rollouts of the
+deterministic actor plus N(0, 1) N m white noise, from fresh starts of the task's
+distribution; their states at every `hold`-th step join the states the actor is fitted at
+(does the actor balance when it gets more near-upright states than its episodes give?).
 
 `critic`: training as usual; after each episode the deterministic actor is evaluated next to
 two policies read off the learned critic at each step, over the actor's quadrature grid of u:
@@ -67,12 +71,15 @@ from emrl import evaluation, reproduce, run
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from suite import rollout
+from suite.common import wrap_angle
 from suite.controllers import AcrobotLQR
 
 from diagnose_acrobot import lookahead  # the script beside this one
 
 _HORIZON = 300  # control steps of the oracle's returns
 _ORACLE_ROLLOUTS = 2048
+_EXTRA_STEPS = 100  # 1 s rollouts of --extra-starts
+_EXTRA_NOISE = 1.0  # N m, white noise on the deterministic actor in them
 
 
 def energy(folder: str) -> None:
@@ -135,12 +142,34 @@ class OracleCritic:
         return q
 
 
-def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str) -> None:
+def extra_states(env, agent: Agent, starts: int, rng: np.random.Generator) -> np.ndarray:
+    """Decision states (starts * 100 / hold, 4) of 1 s rollouts of the deterministic actor plus
+    N(0, 1) N m noise from fresh acrobot starts (angles ~ U(+-initial_angle), still)."""
+    angle = env.task.initial_angle
+    qpos = rng.uniform(-angle, angle, (starts, 2))
+    limit = agent.actor.torque_limit
+
+    def noisy(observations):
+        u = agent.deterministic_policy(observations)
+        return np.clip(u + _EXTRA_NOISE * rng.standard_normal(u.shape), -limit, limit)
+
+    out = rollout.batch_rollout(env, noisy, qpos, np.zeros_like(qpos), _EXTRA_STEPS)
+    every = agent.config.hold
+    return np.concatenate([wrap_angle(out["qpos"][:, :-1:every]), out["qvel"][:, :-1:every]],
+                          axis=2).reshape(-1, 4)
+
+
+def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str,
+           extra_starts: int) -> None:
     domain, task_name = task.split("/")
-    if follow == "lqr" and domain != "acrobot":
-        raise ValueError("--follow lqr needs --task acrobot/balance")
+    if (follow == "lqr" or extra_starts) and domain != "acrobot":
+        raise ValueError("--follow lqr and --extra-starts need --task acrobot/balance")
+    if extra_starts < 0:
+        raise ValueError(f"--extra-starts must be >= 0; got {extra_starts}")
     cfg = config_lib.with_overrides(config_lib.default_config(domain, task_name),
                                     {"online_critic": "false", **overrides})
+    if extra_starts and not cfg.actor_replay:
+        raise ValueError("--extra-starts needs actor_replay > 0 (the actor's fit states)")
     rng = np.random.default_rng(seed)
     env = run.make_env(cfg, int(rng.integers(2**31)))
     agent = Agent(cfg, env.physics.torque_limit())
@@ -151,6 +180,8 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str) ->
     for number in range(1, episodes + 1):
         data = run.run_episode(env, agent, rng).arrays()
         visited.append(data["states"][:-1])
+        if extra_starts:
+            visited.append(extra_states(eval_env, agent, extra_starts, rng))
         if cfg.actor_replay:  # the last decision states of all episodes, as the learner
             states = np.concatenate(visited)[-cfg.actor_replay:]
             agent.actor.learn(states, None, None, critic, rng)
@@ -304,6 +335,9 @@ def main() -> None:
                                choices=("pendulum/swingup", "acrobot/balance"))
     oracle_parser.add_argument("--follow", default="actor", choices=("actor", "lqr"),
                                help="after the held u, Q follows the actor or the LQR (acrobot)")
+    oracle_parser.add_argument("--extra-starts", type=int, default=0, metavar="N",
+                               help="N more 1 s rollouts an episode whose states the actor is "
+                               "fitted at too (acrobot)")
     critic_parser = commands.add_parser("critic")
     critic_parser.add_argument("--episodes", type=int, default=30)
     critic_parser.add_argument("--seed", type=int, default=0)
@@ -329,7 +363,7 @@ def main() -> None:
             upright(args.episodes, args.seed, config_lib.parse_overrides(args.set))
         elif args.command == "oracle":
             oracle(args.episodes, args.seed, config_lib.parse_overrides(args.set), args.task,
-                   args.follow)
+                   args.follow, args.extra_starts)
         else:
             critic_policies(args.episodes, args.seed, config_lib.parse_overrides(args.set))
     except ValueError as error:  # a bad folder or --set: one line, not a traceback
