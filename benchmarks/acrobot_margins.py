@@ -25,12 +25,14 @@ right to better than that, and an actor fitted to a soft-max target must too.
 
 import argparse
 import dataclasses
+import types
 
 import numpy as np
 
 import suite
 from emrl import config as config_lib
 from emrl import evaluation
+from emrl.actor import SoftmaxActor
 from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 from suite import rollout
@@ -89,13 +91,6 @@ def fitted_policy(net_config, features: StateFeatures, train: np.ndarray, target
     return net, lambda observations: np.clip(net.predict(features(observations)), -umax, umax)
 
 
-def softmax(q: np.ndarray, temperature: float) -> np.ndarray:
-    """pi(u_j|x) ~ exp(Q(x, u_j)/T) (14), normalised per state."""
-    log_pi = q / temperature
-    pi = np.exp(log_pi - log_pi.max(axis=1, keepdims=True))
-    return pi / pi.sum(axis=1, keepdims=True)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=2000)
@@ -143,17 +138,19 @@ def main() -> None:
     if args.no_softmax:
         return
     features = StateFeatures(config.state_scale, config.periodic_inputs)
+    inputs = features(train)
+    lqr_critic = types.SimpleNamespace(  # Q_LQR by 3 s returns, where the actor reads a critic
+        q_grid=lambda states, grid: held_q(env, states, grid, config.hold, config.gamma,
+                                           lqr.batch))
     for points in _GRIDS:
-        grid = np.linspace(-lqr.umax, lqr.umax, points)
-        q = held_q(env, train, grid, config.hold, config.gamma, lqr.batch)  # 3 s returns
-        pi = softmax(q, config.temperature)
+        actor = SoftmaxActor(dataclasses.replace(config, quadrature_points=points), lqr.umax)
+        grid, pi = actor.target_policy(train, lqr_critic)  # the actor's own soft-max (14)
         target = pi @ grid
         print(f"soft-max of Q_LQR on {points} u values (T = {config.temperature:g}): its mean "
               f"is {np.sqrt(np.mean((target - lqr.batch(train)[:, 0]) ** 2)):.2f} N m (RMSE) "
               "from the LQR's torque", flush=True)
         for ridge in _RIDGES:
             net = NGnet(features.dim, 1, dataclasses.replace(config.actor_net, ridge=ridge))
-            inputs = features(train)
             net.produce(inputs, target[:, None])
             net.fit_grid(inputs, grid, pi, n_iter=args.iterations, tol=0.0)
             rmse = np.sqrt(np.mean((net.predict(inputs)[:, 0] - target) ** 2))

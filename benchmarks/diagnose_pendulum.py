@@ -71,7 +71,6 @@ from emrl import evaluation, reproduce, run
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from suite import rollout
-from suite.common import wrap_angle
 from suite.controllers import AcrobotLQR
 
 from diagnose_acrobot import lookahead  # the script beside this one
@@ -155,8 +154,8 @@ def extra_states(env, agent: Agent, starts: int, rng: np.random.Generator) -> np
 
     out = rollout.batch_rollout(env, noisy, qpos, np.zeros_like(qpos), _EXTRA_STEPS)
     every = agent.config.hold
-    return np.concatenate([wrap_angle(out["qpos"][:, :-1:every]), out["qvel"][:, :-1:every]],
-                          axis=2).reshape(-1, 4)
+    return rollout.observation_vector(out["qpos"][:, :-1:every],
+                                      out["qvel"][:, :-1:every]).reshape(-1, 2 * qpos.shape[1])
 
 
 def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str,
