@@ -25,8 +25,9 @@ learns to balance. Each episode also prints its number of decisions (with `fall_
 soon it fell), and the RMSE of the actor's output to its soft-max mean target at the states
 it was fitted at. `--extra-starts N` (acrobot): after each episode, N more 1 s rollouts of the
 deterministic actor plus N(0, 1) N m white noise, from fresh starts of the task's
-distribution; their states at every `hold`-th step join the states the actor is fitted at
-(does the actor balance when it gets more near-upright states than its episodes give?).
+distribution; their states at every `hold`-th step (with `fall_angle`, until the rollout
+falls, as a training episode would end) join the states the actor is fitted at (does the
+actor balance when it gets more near-upright states than its episodes give?).
 
 `critic`: training as usual; after each episode the deterministic actor is evaluated next to
 two policies read off the learned critic at each step, over the actor's quadrature grid of u:
@@ -70,6 +71,7 @@ from emrl import config as config_lib
 from emrl import evaluation, reproduce, run
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
+from emrl.critic import fallen
 from suite import rollout
 from suite.controllers import AcrobotLQR
 
@@ -142,8 +144,9 @@ class OracleCritic:
 
 
 def extra_states(env, agent: Agent, starts: int, rng: np.random.Generator) -> np.ndarray:
-    """Decision states (starts * 100 / hold, 4) of 1 s rollouts of the deterministic actor plus
-    N(0, 1) N m noise from fresh acrobot starts (angles ~ U(+-initial_angle), still)."""
+    """Decision states (<= starts * 100 / hold, 4) of 1 s rollouts of the deterministic actor
+    plus N(0, 1) N m noise from fresh acrobot starts (angles ~ U(+-initial_angle), still);
+    with `fall_angle`, each rollout's states only until it falls, as a training episode's."""
     angle = env.task.initial_angle
     qpos = rng.uniform(-angle, angle, (starts, 2))
     limit = agent.actor.torque_limit
@@ -153,9 +156,11 @@ def extra_states(env, agent: Agent, starts: int, rng: np.random.Generator) -> np
         return np.clip(u + _EXTRA_NOISE * rng.standard_normal(u.shape), -limit, limit)
 
     out = rollout.batch_rollout(env, noisy, qpos, np.zeros_like(qpos), _EXTRA_STEPS)
+    states = rollout.observation_vector(out["qpos"], out["qvel"])  # (starts, steps + 1, 4)
+    fell = fallen(states.reshape(-1, states.shape[-1]), agent.config).reshape(starts, -1)
+    standing = ~np.logical_or.accumulate(fell, axis=1)
     every = agent.config.hold
-    return rollout.observation_vector(out["qpos"][:, :-1:every],
-                                      out["qvel"][:, :-1:every]).reshape(-1, 2 * qpos.shape[1])
+    return states[:, :-1:every][standing[:, :-1:every]]
 
 
 def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str,
