@@ -316,7 +316,8 @@ def _rollout_from_current(env, agent: Agent) -> rollout.Trajectory:
                               out["rewards"][0])
 
 
-def state_maps(agent: Agent, domain: str, points: int = 101) -> tuple[np.ndarray, ...]:
+def value_policy_slice(agent: Agent, domain: str,
+                       points: int = 101) -> tuple[np.ndarray, ...]:
     """The critic's value and the deterministic torque on the slice MAP_AXES[domain]:
     (xs, ys, value (len(ys), len(xs)), torque)."""
     (i, x_low, x_high, _), (j, y_low, y_high, _) = MAP_AXES[domain]
@@ -344,8 +345,8 @@ def write_run_media(out: pathlib.Path, agent: Agent, rows: list[dict]) -> list[p
                                         f"{cfg.task}, {cfg.actor} actor, {cfg.critic} critic"))
     (i, *_, x_label), (j, *_, y_label) = MAP_AXES[cfg.domain]
     path = rollout.observation_vector(trajectory.qpos, trajectory.qvel)[:, [i, j]]
-    written.append(plots.state_maps(*state_maps(agent, cfg.domain), out / "value_policy.png",
-                                    (x_label, y_label), agent.torque_limit, trajectory=path,
-                                    title=title))
+    written.append(plots.state_maps(*value_policy_slice(agent, cfg.domain),
+                                    out / "value_policy.png", (x_label, y_label),
+                                    agent.torque_limit, trajectory=path, title=title))
     return written
 

@@ -44,9 +44,9 @@ def test_load_agent_acts_like_the_trained_deterministic_actor(pendulum_run):
         time_step = env.step(action)
 
 
-def test_state_maps_hold_the_critics_value_and_the_actors_torque(pendulum_run):
+def test_the_value_policy_slice_holds_the_critics_value_and_the_actors_torque(pendulum_run):
     agent = emrl.load_agent(pendulum_run).agent
-    xs, ys, value, torque = run.state_maps(agent, "pendulum", points=11)
+    xs, ys, value, torque = run.value_policy_slice(agent, "pendulum", points=11)
     assert xs[0] == -np.pi and ys[-1] == 8.0 and value.shape == torque.shape == (11, 11)
     state = np.array([[xs[3], ys[7]]])  # row = velocity, column = angle
     assert value[7, 3] == pytest.approx(agent.critic.value(state)[0], rel=1e-12)
