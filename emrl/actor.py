@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critic import Critic
+from emrl.critic import Critic, softmax_policy
 from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 
@@ -54,10 +54,7 @@ class SoftmaxActor(_NGnetActor):
         pi(u_j|x) normalised per state, (T, J)."""
         cfg = self.config
         grid = np.linspace(-self.torque_limit, self.torque_limit, cfg.quadrature_points)
-        log_pi = critic.q_grid(states, grid) / cfg.temperature
-        log_pi -= log_pi.max(axis=1, keepdims=True)
-        pi = np.exp(log_pi)
-        return grid, pi / pi.sum(axis=1, keepdims=True)
+        return grid, softmax_policy(critic.q_grid(states, grid), cfg.temperature)
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
               critic: Critic, rng: np.random.Generator) -> dict[str, float]:

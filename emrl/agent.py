@@ -93,6 +93,7 @@ class Agent:
             for key, value in net.state_dict().items():
                 arrays[f"{name}/{key}"] = value
         arrays["critic_buffer"] = self.critic.buffer
+        arrays["critic_step_buffer"] = self.critic.step_buffer
         arrays["agent_config"] = np.array(self.config.to_json())
         arrays["torque_limit"] = np.array(self.torque_limit)
         return arrays
@@ -111,6 +112,8 @@ class Agent:
                          "actor": "net"}[name]
             setattr(owner, attribute, restored)
         agent.critic.buffer = np.array(arrays["critic_buffer"], dtype=float)
+        if "critic_step_buffer" in arrays:  # files from before model_step lack it (empty)
+            agent.critic.step_buffer = np.array(arrays["critic_step_buffer"], dtype=float)
         return agent
 
 

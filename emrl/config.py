@@ -11,6 +11,7 @@ ACTORS = ("softmax", "gradient")
 CRITICS = ("faithful", "best")
 ACTOR_FITS = ("importance", "quadrature")
 ACTOR_UPDATES = ("online", "batch")
+VALUE_TARGETS = ("behaviour", "softmax", "greedy")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,6 +46,11 @@ class AgentConfig:
     # 13.5; README) [here]
     value_replay_lambda: float = 0.0  # lambda, per decision step, of those targets: lambda-
     # returns over the buffer's transitions, cut where an episode ends; 0: one-step [here]
+    value_target: str = "behaviour"  # V + model form, those passes' one-step targets:
+    # "behaviour": R + gamma^k V(x') of the buffered action; "softmax": sum_j pi(u_j|x)
+    # Q(x, u_j), the value of the soft-max policy (14) the actor is fitted to, with Q through
+    # the model on the quadrature grid; "greedy": max_j Q(x, u_j) (fitted value iteration:
+    # toward V*, not the value of the policy that acted) [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
@@ -69,6 +75,11 @@ class AgentConfig:
     # softmax --no-figures --set model_samples=6000): 13.5 (114), 1.00 / 13 (112), 0.99
     # against 13 (122), 0.99 / 13 (112), 0.98 [here]
     model_batch: int = 20  # samples per M-step of those passes (50: 2/4 seeds solved) [here]
+    model_step: bool = False  # the model learns one 0.01 s control step, (x, u) -> (x' - x,
+    # r), from the episodes' every step (hold times the data of a held-action model, and a
+    # nearly linear map), and Q composes it `hold` times with u held; it learns only between
+    # episodes, from `model_samples` samples an episode drawn from the last advantage_buffer x
+    # hold steps. False: one held action, as above [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
     actor_replay: int = 2000  # > 0: the actor's fit is over the last this many decision
@@ -133,7 +144,7 @@ class AgentConfig:
 
     def __post_init__(self):
         choices = {"actor": ACTORS, "critic": CRITICS, "actor_fit": ACTOR_FITS,
-                   "actor_update": ACTOR_UPDATES}
+                   "actor_update": ACTOR_UPDATES, "value_target": VALUE_TARGETS}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}; "
@@ -144,6 +155,14 @@ class AgentConfig:
                              f"bottom, uniform or mixed); got {self.train_init!r}")
         if self.advantage_model and not self.advantage_critic:
             raise ValueError("advantage_model needs advantage_critic (it replaces the A net)")
+        if self.model_step and not self.advantage_model:
+            raise ValueError("model_step needs advantage_model (it is the model's form)")
+        if self.model_step and not self.model_samples:
+            raise ValueError("model_step needs model_samples > 0 (its samples an episode)")
+        if self.value_target != "behaviour" and not (
+                self.advantage_model and self.value_replay and not self.value_replay_lambda):
+            raise ValueError("value_target softmax or greedy needs advantage_model, value_replay "
+                             "> 0 and value_replay_lambda = 0 (its Q is the model's)")
         if self.model_depth > 1 and not self.advantage_model:
             raise ValueError("model_depth > 1 needs advantage_model (it looks ahead on the model)")
         if self.actor_replay and self.actor == "softmax" and self.actor_fit != "quadrature":

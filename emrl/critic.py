@@ -64,6 +64,9 @@ class Critic:
         # The last `advantage_buffer` decision transitions (x, u, R, gamma^k, x') of all
         # episodes: replayed by the A net or the model; their states are the actor's data.
         self.buffer = np.zeros((0, 2 * state_dim + 3))
+        # With `model_step`, the last advantage_buffer x hold control steps (x, u, r, x'):
+        # the step model's data.
+        self.step_buffer = np.zeros((0, 2 * state_dim + 2))
 
     # ----------------------------------------------------------------- evaluation
     def _inputs(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -106,23 +109,40 @@ class Critic:
         return total + discount * alive * self.value(following)
 
     def predict_outcome(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The model's discounted reward R (T,) and next state x' (T, S) of holding u from x."""
+        """The model's discounted reward R (T,) and next state x' (T, S) of holding u from x.
+
+        With `model_step`, the step model composed `hold` times, u held: R = sum_j gamma^j
+        r_j; a state predicted fallen ends the sum and is x' (V reads 0 there).
+        """
         states = np.atleast_2d(states)
         if not self.model_net.n_units:
             return np.zeros(states.shape[0]), states
+        if not self.config.model_step:
+            reward, next_states = self._model_step(states, actions)
+            return reward * self.config.hold, next_states
+        total, alive = np.zeros(states.shape[0]), np.ones(states.shape[0], bool)
+        for step in range(self.config.hold):
+            reward, following = self._model_step(states, actions)
+            total += self.config.gamma ** step * alive * reward
+            states = np.where(alive[:, None], following, states)
+            alive &= ~fallen(states, self.config)
+        return total, states
+
+    def _model_step(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The model's output at (x, u): its reward output (T,) and next state (T, S)."""
         outputs = self.model_net.predict(self._inputs(states, actions))
         next_states = states + outputs[:, :-1] * self.state_scale
         angles = self.features.angles  # observations: angles, then velocities
         next_states[:, :angles] = wrap_angle(next_states[:, :angles])
-        return outputs[:, -1] * self.config.hold, next_states
+        return outputs[:, -1], next_states
 
-    def _outcome_targets(self, states, next_states, rewards) -> np.ndarray:
-        """Model targets ((x' - x) / scale, angles wrapped, and R / hold), (T, S + 1)."""
+    def _outcome_targets(self, states, next_states, rewards, steps: int) -> np.ndarray:
+        """Model targets ((x' - x) / scale, angles wrapped, and R / steps), (T, S + 1)."""
         change = np.atleast_2d(next_states) - np.atleast_2d(states)
         angles = self.features.angles
         change[:, :angles] = wrap_angle(change[:, :angles])
         return np.concatenate([change / self.state_scale,
-                               np.reshape(rewards, (-1, 1)) / self.config.hold], axis=1)
+                               np.reshape(rewards, (-1, 1)) / steps], axis=1)
 
     def buffer_states(self, last: int) -> np.ndarray:
         """The states x of the buffer's last `last` decision transitions, (<= last, S)."""
@@ -158,8 +178,9 @@ class Critic:
         scaled = self.features(states)
         if self.model_net is not None:
             self.v_net.partial_fit(scaled, np.reshape(targets, (-1, 1)))
-            self.model_net.partial_fit(inputs, self._outcome_targets(states, next_states,
-                                                                     rewards))
+            if not self.config.model_step:  # the step model learns between episodes only
+                self.model_net.partial_fit(inputs, self._outcome_targets(
+                    states, next_states, rewards, self.config.hold))
             return
         for row in range(inputs.shape[0]):
             self.v_net.partial_fit(scaled[row], [targets[row]])
@@ -185,7 +206,8 @@ class Critic:
         advantage with the current V (valid whichever policy produced the transition).
         V + model form: V as in the V + A form; the model makes `model_sweeps` passes over
         the buffer, or as many as cover `model_samples` samples if that is more, in
-        mini-batches of `model_batch`. Both V forms: then `value_replay` passes of V over
+        mini-batches of `model_batch` (with `model_step`: `model_samples` samples of the step
+        buffer, in shuffled passes). Both V forms: then `value_replay` passes of V over
         the buffer's transitions toward R + gamma^k V(x'), or toward lambda-returns with
         `value_replay_lambda` (cut where the buffer's episodes end).
         """
@@ -213,9 +235,8 @@ class Critic:
         b_rewards, b_discounts, b_next = self.buffer[:, s + 1], self.buffer[:, s + 2], \
             self.buffer[:, s + 3:]
         inputs = self._inputs(b_states, b_actions)
-        outcomes = (self._outcome_targets(b_states, b_next, b_rewards)
-                    if self.model_net is not None else None)
-        model_passes = max(cfg.model_sweeps, -(-cfg.model_samples // b_rewards.size))
+        model_inputs, outcomes, model_passes = self._model_data(data, inputs, b_states, b_next,
+                                                                b_rewards)
         for sweep in range(max(cfg.replay_sweeps, model_passes)):
             if sweep < cfg.replay_sweeps:
                 targets = lambda_returns(data["step_rewards"], self.value(fine[1:]),
@@ -225,8 +246,8 @@ class Critic:
                                        batch_size=cfg.replay_batch)
             if self.model_net is not None:  # the model: a fixed map, its targets fixed too
                 if sweep < model_passes:
-                    order = rng.permutation(b_rewards.size)
-                    self.model_net.partial_fit(inputs[order], outcomes[order],
+                    order = self._model_order(outcomes.shape[0], rng)
+                    self.model_net.partial_fit(model_inputs[order], outcomes[order],
                                                batch_size=cfg.model_batch)
             elif sweep < cfg.replay_sweeps:
                 order = rng.permutation(b_rewards.size)
@@ -239,9 +260,52 @@ class Critic:
         for _ in range(cfg.value_replay):
             order = rng.permutation(b_rewards.size)
             targets = (lambda_returns(b_rewards, self.value(b_next), b_discounts, buffer_lambda)
-                       if cfg.value_replay_lambda else b_rewards + b_discounts * self.value(b_next))
+                       if cfg.value_replay_lambda
+                       else self._one_step_values(b_states, b_rewards, b_discounts, b_next))
             self.v_net.partial_fit(inputs[order, :-1], targets[order, None],  # x's features
                                    batch_size=cfg.replay_batch)
+
+    def _one_step_values(self, states, rewards, discounts, next_states) -> np.ndarray:
+        """The V targets of the buffer passes (`value_target`): R + gamma^k V(x') of the
+        buffered action, or the soft-max mean or the max of the model's Q over the grid of u."""
+        cfg = self.config
+        if cfg.value_target == "behaviour":
+            return rewards + discounts * self.value(next_states)
+        grid = np.linspace(-self.torque_limit, self.torque_limit, cfg.quadrature_points)
+        q = self.q_grid(states, grid)
+        if cfg.value_target == "greedy":
+            return q.max(axis=1)
+        return (softmax_policy(q, cfg.temperature) * q).sum(axis=1)
+
+    def _model_data(self, data: dict[str, np.ndarray], inputs, b_states, b_next, b_rewards):
+        """The model's inputs and targets, and its passes this episode: the decision buffer's
+        held actions, or (`model_step`) the step buffer, after the episode's steps join it."""
+        cfg = self.config
+        if self.model_net is None:
+            return None, None, 0
+        if not cfg.model_step:
+            return (inputs, self._outcome_targets(b_states, b_next, b_rewards, cfg.hold),
+                    max(cfg.model_sweeps, -(-cfg.model_samples // b_rewards.size)))
+        fine = data["step_states"]
+        steps = fine.shape[0] - 1  # only an episode's last hold can be cut short (a fall)
+        actions = np.repeat(data["actions"], cfg.hold)[:steps]
+        transition = np.concatenate([fine[:-1], actions[:, None],
+                                     data["step_rewards"][:, None], fine[1:]], axis=1)
+        self.step_buffer = np.concatenate([self.step_buffer, transition])[
+            -cfg.advantage_buffer * cfg.hold:]
+        s = self.state_scale.size
+        b = self.step_buffer
+        return (self._inputs(b[:, :s], b[:, s]),
+                self._outcome_targets(b[:, :s], b[:, s + 2:], b[:, s + 1], 1), 1)
+
+    def _model_order(self, rows: int, rng: np.random.Generator) -> np.ndarray:
+        """The model's samples of one pass: all rows shuffled; with `model_step`,
+        `model_samples` of them (shuffled passes over the step buffer, the last cut short)."""
+        if not self.config.model_step:
+            return rng.permutation(rows)
+        passes = -(-self.config.model_samples // rows)
+        order = np.concatenate([rng.permutation(rows) for _ in range(passes)])
+        return order[:self.config.model_samples]
 
     # ----------------------------------------------------------------- files
     def nets(self) -> dict[str, NGnet]:
@@ -253,6 +317,15 @@ class Critic:
     def n_units(self) -> int:
         """Total units of the critic's networks."""
         return sum(net.n_units for net in self.nets().values())
+
+
+def softmax_policy(q: np.ndarray, temperature: float) -> np.ndarray:
+    """The soft-max policy (14) on a grid of u: pi(u_j|x) ~ exp(Q(x, u_j) / T), normalised
+    per state, from Q (T, J)."""
+    log_pi = q / temperature
+    log_pi -= log_pi.max(axis=1, keepdims=True)
+    pi = np.exp(log_pi)
+    return pi / pi.sum(axis=1, keepdims=True)
 
 
 def lambda_returns(rewards: np.ndarray, bootstrap: np.ndarray, discount: np.ndarray,

@@ -327,6 +327,36 @@ def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
         dataclasses.replace(config, value_replay=-1)
 
 
+@pytest.mark.parametrize("target", ["greedy", "softmax"])
+def test_value_target_fits_v_over_the_buffer_toward_the_models_q_on_the_grid(target):
+    config = with_overrides(default_config("pendulum", "swingup"),
+                            {"value_replay": "1", "value_target": target,
+                             "quadrature_points": "5"})
+    checked = []
+
+    def check(critic, lengths, x, y, batch_size):
+        s = critic.state_scale.size
+        if len(x) == len(critic.buffer) and critic.model_net.n_units:
+            states = critic.buffer[:, :s]
+            grid = np.linspace(-5.0, 5.0, 5)
+            q = np.stack([critic.q(states, np.full(len(states), u)) for u in grid], axis=1)
+            if target == "greedy":
+                expected = q.max(axis=1)
+            else:
+                pi = np.exp((q - q.max(axis=1, keepdims=True)) / config.temperature)
+                expected = (pi * q).sum(axis=1) / pi.sum(axis=1)
+            assert expected.min() >= q.min(axis=1).min() and np.ptp(q, axis=1).max() > 0
+            np.testing.assert_allclose(np.sort(np.ravel(y)), np.sort(expected), rtol=1e-9)
+            checked.append(batch_size)
+
+    replay_two_episodes(config, 3, check)
+    assert len(checked) == 2  # one pass an episode
+    with pytest.raises(ValueError, match="value_target"):
+        with_overrides(config, {"value_target": "max"})
+    with pytest.raises(ValueError, match="value_target softmax or greedy needs"):
+        dataclasses.replace(config, value_replay_lambda=0.5)
+
+
 def test_value_replay_lambda_targets_are_lambda_returns_within_each_buffered_episode():
     config = with_overrides(default_config("pendulum", "swingup"),
                             {"value_replay": "1", "value_replay_lambda": "0.9"})
@@ -503,3 +533,61 @@ def test_batch_actor_update_fits_the_softmax_target_mean_at_the_states():
     for key in ("actor_iterations", "actor_anchor"):
         with pytest.raises(ValueError, match=key):
             with_overrides(config, {key: "-1"})
+
+
+def test_model_step_learns_each_control_step_and_q_composes_it_hold_times():
+    from emrl.agent import Agent
+
+    config = dataclasses.replace(default_config("pendulum", "swingup"), model_step=True,
+                                 model_samples=500, fall_angle=2.5)
+    critic = Critic(config, 5.0)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(2)})
+    rng = np.random.default_rng(2)
+    calls, steps = [], 0
+    spy(critic.model_net, calls)
+    for _ in range(2):
+        data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
+        critic.replay(data, lambda s: np.zeros(len(s)), rng)
+        steps += data["step_rewards"].size
+    # The step buffer: every control step, with the held action of its decision.
+    buffer = critic.step_buffer
+    assert buffer.shape == (steps, 6)
+    last = buffer[-data["step_rewards"].size:]
+    np.testing.assert_array_equal(last[:, 2], np.repeat(data["actions"], config.hold)[:len(last)])
+    np.testing.assert_array_equal(last[:, 3], data["step_rewards"])
+    np.testing.assert_array_equal(last[:, :2], data["step_states"][:-1])
+    np.testing.assert_array_equal(last[:, 4:], data["step_states"][1:])
+    # The model's samples: model_samples an episode, drawn from the step buffer.
+    assert [len(x) for x, _, _ in calls] == [500, 500]
+    # Q: the step model composed hold times with u held, then V; a fall ends the sum.
+    states = np.array([[0.3, 1.0], [2.4, 8.0], [-1.0, -2.0]])
+    actions = np.array([1.0, 5.0, -3.0])
+    total, x, alive = np.zeros(3), states.copy(), np.ones(3, bool)
+    for step in range(config.hold):
+        reward, following = critic._model_step(x, actions)
+        total += config.gamma**step * alive * reward
+        x = np.where(alive[:, None], following, x)
+        alive &= np.abs(x[:, 0]) <= config.fall_angle
+    predicted_reward, predicted_next = critic.predict_outcome(states, actions)
+    np.testing.assert_allclose(predicted_reward, total)
+    np.testing.assert_allclose(predicted_next, x)
+    np.testing.assert_allclose(critic.q(states, actions),
+                               total + config.gamma**config.hold * critic.value(x))
+    # A fall: constant velocity, reward 1 a step; from 2.4 rad at 8 rad/s the second step
+    # passes 2.5 rad, is counted, and ends the sum there.
+    critic._model_step = lambda x, u: (np.ones(len(x)), x + np.array([0.01, 0.0]) * x[:, 1:])
+    reward, following = critic.predict_outcome(states[1:2], actions[1:2])
+    np.testing.assert_allclose(reward, [1.0 + config.gamma])
+    np.testing.assert_allclose(following, [[2.56, 8.0]])
+    assert critic.value(following)[0] == 0.0
+    # The step model learns between episodes only, and an agent keeps its buffer in files.
+    agent = Agent(config, 5.0)
+    agent.critic_step(states[0], 1.0, 0.5, 0.9, states[1])
+    assert agent.critic.model_net.n_units == 0
+    agent.critic.step_buffer = buffer
+    restored = Agent.from_state_arrays(agent.state_arrays())
+    np.testing.assert_array_equal(restored.critic.step_buffer, buffer)
+    with pytest.raises(ValueError, match="model_step needs advantage_model"):
+        dataclasses.replace(config, advantage_model=False, advantage_critic=True)
+    with pytest.raises(ValueError, match="model_step needs model_samples"):
+        dataclasses.replace(config, model_samples=0)
