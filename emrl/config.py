@@ -50,7 +50,12 @@ class AgentConfig:
     # "behaviour": R + gamma^k V(x') of the buffered action; "softmax": sum_j pi(u_j|x)
     # Q(x, u_j), the value of the soft-max policy (14) the actor is fitted to, with Q through
     # the model on the quadrature grid; "greedy": max_j Q(x, u_j) (fitted value iteration:
-    # toward V*, not the value of the policy that acted) [here]
+    # toward V*, not the value of the policy that acted). Pendulum, tuning seeds 20-27 / 0-7
+    # (emrl reproduce --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors softmax
+    # --no-figures --set value_target=softmax), median episodes to success (sum), mean
+    # success over the last 10 of 40, all 8/8: softmax 13 (110), 0.97 / 13 (109), 0.96;
+    # greedy (20-27) 14.5 (125), 0.95; behaviour 13.5 (114), 1.00 / 13 (112), 0.99. Acrobot:
+    # nothing balanced either way (docs/findings.md) [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
@@ -79,7 +84,9 @@ class AgentConfig:
     # r), from the episodes' every step (hold times the data of a held-action model, and a
     # nearly linear map), and Q composes it `hold` times with u held; it learns only between
     # episodes, from `model_samples` samples an episode drawn from the last advantage_buffer x
-    # hold steps. False: one held action, as above [here]
+    # hold steps. False: one held action, as above. Critic benchmark (README), 16 seeds, the
+    # same episodes, episode 5 correlation / resolved sign: 0.91 / 0.88 against 0.89 / 0.89;
+    # acrobot: nothing balanced (docs/findings.md) [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
     actor_replay: int = 2000  # > 0: the actor's fit is over the last this many decision
