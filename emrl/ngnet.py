@@ -571,6 +571,8 @@ class NGnet:
         toward its old parameters by that many samples.
         `memory` in [0, 1) keeps that fraction of every unit's old sums beside the new data:
         fitted again and again, the units average their data with weights memory^age.
+        With neither, a unit whose count from the data is negligible keeps its sums from
+        before the fit (it has nothing to be fitted to).
         """
         self._require_units()
         x = self._check_x(x)
@@ -666,10 +668,13 @@ class NGnet:
         prior = self._stats * (anchor / counts + memory)[:, None]
         prior_usage = anchor + memory * counts  # the pseudo-samples' posteriors (1 each)
         total = weight_sum + anchor * self.n_units + memory * counts.sum()
+        before = self._stats.copy()
         previous = -np.inf
         for _ in range(n_iter):
             stats, usage, log_likelihood = e_step()  # E-step (3)
             self._stats = stats + prior  # (5), times T: the same ratios
+            unreached = self._stats[:, self._k * self._k - 1] < _NEGLIGIBLE  # counts
+            self._stats[unreached] = before[unreached]
             self._usage = (usage + prior_usage) / total
             self._m_step()  # M-step
             likelihood = log_likelihood / max(weight_sum, 1e-300)

@@ -358,6 +358,22 @@ def test_anchored_batch_em_keeps_a_unit_no_sample_reaches():
         net.fit(x, y, weight=-np.ones(20_000))
 
 
+def test_batch_em_without_anchor_or_memory_leaves_a_unit_no_sample_reaches_as_it_was():
+    x, y = sample_true_ngnet(np.random.default_rng(7), 5_000)
+    for fit in ("fit", "fit_grid"):
+        net = started_net(NGnetConfig())
+        net.add_unit([20.0, 20.0], [3.0], width=0.5, variance=0.5)
+        before = net.state_dict()
+        if fit == "fit":
+            net.fit(x, y, n_iter=5)
+        else:  # the grid's samples: every input with three outputs, equal weights
+            net.fit_grid(x, np.array([-1.0, 0.0, 1.0]), np.full((5_000, 3), 1 / 3), n_iter=5)
+        assert net.counts[-1] == pytest.approx(before["stats"][-1, 8])  # (1, 1) of x~ x~'
+        np.testing.assert_array_equal(net.state_dict()["stats"][-1], before["stats"][-1])
+        assert np.isfinite(net.regressors).all() and np.isfinite(net.variances).all()
+        assert not np.allclose(net.state_dict()["stats"][:3], before["stats"][:3])
+
+
 def test_batch_em_memory_keeps_a_fraction_of_the_last_fit_as_weighted_samples():
     """With one unit (posterior 1), fitting A then B with memory 0.5 is one fit of A and B,
     A weighted 0.5."""
