@@ -30,6 +30,7 @@ import numpy as np
 import suite
 from emrl import config as config_lib
 from emrl import evaluation
+from emrl.critic import quadrature_grid
 from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 from suite import rollout
@@ -163,7 +164,7 @@ def main() -> None:
           f"{np.sqrt(np.mean((fitted - values[test]) ** 2)):.2f}, correlation "
           f"{np.corrcoef(fitted, values[test])[0, 1]:.3f}")
 
-    grid = np.linspace(-umax, umax, cfg.quadrature_points)
+    grid = quadrature_grid(umax, cfg.quadrature_points)
     values_by_name = {
         "V_LQR (Monte Carlo)": lambda x: lqr_value(env, lqr, x, gamma),
         "the V NGnet (on-line)": lambda x: net.predict(features(x))[:, 0],

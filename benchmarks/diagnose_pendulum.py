@@ -71,7 +71,7 @@ from emrl import config as config_lib
 from emrl import evaluation, reproduce, run
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
-from emrl.critic import fallen
+from emrl.critic import fallen, quadrature_grid
 from suite import rollout
 from suite.controllers import AcrobotLQR
 
@@ -246,7 +246,7 @@ def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
 def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
     cfg, rng, env, agent, eval_env = _pendulum_training(seed, overrides)
     greedy = _greedy_in_q(agent)
-    grid = np.linspace(-agent.torque_limit, agent.torque_limit, cfg.quadrature_points)
+    grid = quadrature_grid(agent.torque_limit, cfg.quadrature_points)
     # each u held for one hold on the real pendulum, then the learned V
     true_model_greedy = lookahead(eval_env, agent.critic.value, grid, cfg.hold, cfg.gamma,
                                   lqr=None, depth=1)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critic import Critic, softmax_policy
+from emrl.critic import Critic, quadrature_grid, softmax_policy
 from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 
@@ -53,7 +53,7 @@ class SoftmaxActor(_NGnetActor):
         """The soft-max (14) of the critic on the quadrature grid of u: the grid (J,) and
         pi(u_j|x) normalised per state, (T, J)."""
         cfg = self.config
-        grid = np.linspace(-self.torque_limit, self.torque_limit, cfg.quadrature_points)
+        grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
         return grid, softmax_policy(critic.q_grid(states, grid), cfg.temperature)
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,

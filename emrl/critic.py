@@ -271,8 +271,7 @@ class Critic:
         cfg = self.config
         if cfg.value_target == "behaviour":
             return rewards + discounts * self.value(next_states)
-        grid = np.linspace(-self.torque_limit, self.torque_limit, cfg.quadrature_points)
-        q = self.q_grid(states, grid)
+        q = self.q_grid(states, quadrature_grid(self.torque_limit, cfg.quadrature_points))
         if cfg.value_target == "greedy":
             return q.max(axis=1)
         return (softmax_policy(q, cfg.temperature) * q).sum(axis=1)
@@ -317,6 +316,12 @@ class Critic:
     def n_units(self) -> int:
         """Total units of the critic's networks."""
         return sum(net.n_units for net in self.nets().values())
+
+
+def quadrature_grid(torque_limit: float, points: int) -> np.ndarray:
+    """The values of u (J,) at which the soft-max (14) is read: `points` evenly over the
+    torque range, both limits included."""
+    return np.linspace(-torque_limit, torque_limit, points)
 
 
 def softmax_policy(q: np.ndarray, temperature: float) -> np.ndarray:
