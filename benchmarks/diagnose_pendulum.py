@@ -182,22 +182,24 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str,
                           AcrobotLQR(eval_env).batch if follow == "lqr" else None)
     visited = []
     for number in range(1, episodes + 1):
-        data = run.run_episode(env, agent, rng).arrays()
-        visited.append(data["states"][:-1])
+        data = [episode.arrays() for episode in run.run_learning_episode(env, agent, rng)]
+        visited.extend(d["states"][:-1] for d in data)
         if extra_starts:
             visited.append(extra_states(eval_env, agent, extra_starts, rng))
         if cfg.actor_replay:  # the last decision states of all episodes, as the learner
             states = np.concatenate(visited)[-cfg.actor_replay:]
             agent.actor.learn(states, None, None, critic, rng)
         else:
-            states = data["states"][:-1]
-            agent.actor.learn(states, data["actions"], data["log_densities"], critic, rng)
+            states = np.concatenate([d["states"][:-1] for d in data])
+            agent.actor.learn(states, np.concatenate([d["actions"] for d in data]),
+                              np.concatenate([d["log_densities"] for d in data]), critic, rng)
         grid, pi = agent.actor.target_policy(states, critic)
         misfit = np.sqrt(np.mean((agent.actor.deterministic(states) - pi @ grid) ** 2))
         result = evaluation.evaluate(eval_env, domain, agent.deterministic_policy)
         hanging = (f", hanging {'yes' if result.hanging_success else 'no'}"
                    if domain == "pendulum" else "")
-        print(f"episode {number:>3} ({data['actions'].shape[0]} decisions): success "
+        decisions = sum(d["actions"].shape[0] for d in data)
+        print(f"episode {number:>3} ({decisions} decisions, {len(data)} starts): success "
               f"{result.success_fraction:.2f}{hanging}, solved "
               f"{'yes' if result.solved else 'no'}, evaluation return "
               f"{result.mean_return:.0f}, actor {agent.actor.net.n_units} units, "
@@ -237,7 +239,7 @@ def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
 
     print("episode   actor              greedy Q           soft-max mean of Q")
     for number in range(1, episodes + 1):
-        agent.learn_episode(run.run_episode(env, agent, rng), rng)
+        agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
         results = [evaluation.evaluate(eval_env, "pendulum", policy)
                    for policy in (agent.deterministic_policy, greedy, softmax_mean)]
         print(f"{number:>7}   " + "   ".join(f"{cell(r):<16}" for r in results), flush=True)
@@ -263,7 +265,7 @@ def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
     print(f"episode  actor greedy true-model   V(q, 0) - V(0, 0) at q = -0.6 ... 0.6 rad"
           f"{'':<12}Omega(q, 0)")
     for number in range(1, episodes + 1):
-        agent.learn_episode(run.run_episode(env, agent, rng), rng)
+        agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
         true_model = f"{success(true_model_greedy):.2f}" if number >= 5 else "-"
         value = agent.critic.value(line) - agent.critic.value(np.zeros((1, 2)))[0]
         print(f"{number:>7}  {success(agent.deterministic_policy):5.2f} {success(greedy):6.2f} "

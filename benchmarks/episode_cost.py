@@ -69,7 +69,7 @@ def measure(domain: str, task: str, warmup: int, episodes: int,
     eval_env = suite.load(domain, task)
     agent = Agent(config, env.physics.torque_limit())
     for _ in range(warmup):
-        agent.learn_episode(run.run_episode(env, agent, rng), rng)
+        agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
     timer = Timer()
     env.step = timer.wrap("simulation", env.step)
     agent.act = timer.wrap("actor", agent.act)
@@ -83,7 +83,7 @@ def measure(domain: str, task: str, warmup: int, episodes: int,
         for _ in range(episodes):
             timer.seconds.clear()
             start = time.perf_counter()
-            agent.learn_episode(run.run_episode(env, agent, rng), rng)
+            agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
             total = time.perf_counter() - start
             for name in ("simulation", "critic", "actor"):
                 parts[name].append(timer.seconds.get(name, 0.0))

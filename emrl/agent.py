@@ -25,6 +25,7 @@ class Episode:
     step_states: list = dataclasses.field(default_factory=list)  # every 0.01 s state
     step_rewards: list = dataclasses.field(default_factory=list)  # every 0.01 s reward
     terminal: bool = False  # ended by a fall (AgentConfig.fall_angle), not by the time limit
+    time_over: bool = False  # the time limit of the environment's episode was reached
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The trajectory as arrays."""
@@ -65,11 +66,13 @@ class Agent:
         """On-line critic learning at one decision step (III-D 1-3), target (13)."""
         self.critic.step(state, action, reward, discount, next_state, self.actor.deterministic)
 
-    def learn_episode(self, episode: Episode, rng: np.random.Generator) -> dict[str, float]:
-        """After an episode: critic replay with lambda-returns, then actor learning (III-D 2)."""
-        data = episode.arrays()
+    def learn_episode(self, episodes: list[Episode],
+                      rng: np.random.Generator) -> dict[str, float]:
+        """After an episode (its trajectories, one per start): critic replay with
+        lambda-returns, then actor learning (III-D 2)."""
+        data = [episode.arrays() for episode in episodes]
         self.critic.replay(data, self.actor.deterministic, rng)
-        diagnostics = critic_diagnostics(self.critic, data)
+        diagnostics = critic_diagnostics(self.critic, data[0])
         if self.config.actor_replay:  # the buffer's states: no actions or densities needed
             states = self.critic.buffer_states(self.config.actor_replay)
             if 0 < self.config.actor_states < states.shape[0]:
@@ -77,8 +80,10 @@ class Agent:
                                            replace=False)]
             diagnostics.update(self.actor.learn(states, None, None, self.critic, rng))
         else:
-            diagnostics.update(self.actor.learn(data["states"][:-1], data["actions"],
-                                                data["log_densities"], self.critic, rng))
+            diagnostics.update(self.actor.learn(
+                np.concatenate([d["states"][:-1] for d in data]),
+                np.concatenate([d["actions"] for d in data]),
+                np.concatenate([d["log_densities"] for d in data]), self.critic, rng))
         return diagnostics
 
     # ----------------------------------------------------------------- files

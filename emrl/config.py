@@ -134,6 +134,11 @@ class AgentConfig:
     state_scale: tuple[float, ...] = (3.1416, 8.0)  # inputs divided by this [here]
     fall_angle: float = 0.0  # > 0: a training episode ends, terminal (V = 0), once an
     # observed angle leaves +-fall_angle rad; 0 = never [here]
+    restarts: bool = False  # with fall_angle: a fall does not end the learning episode; the
+    # plant is put at a fresh start of the task's distribution and the episode's clock runs
+    # on, so that an episode is its time limit of control (10 s on the acrobot) spread over
+    # as many starts as it takes. Not the paper's episode (one start); for the acrobot,
+    # whose episodes otherwise end ~0.4 s after their start (docs/findings.md) [here]
     periodic_inputs: bool = True  # angles enter the NGnets as (cos, sin), so that hanging
     # (q = +-pi) is one place, not two ends of the input box [here]
     critic_net: NGnetConfig = NGnetConfig(
@@ -170,6 +175,8 @@ class AgentConfig:
                 self.advantage_model and self.value_replay and not self.value_replay_lambda):
             raise ValueError("value_target softmax or greedy needs advantage_model, value_replay "
                              "> 0 and value_replay_lambda = 0 (its Q is the model's)")
+        if self.restarts and not self.fall_angle:
+            raise ValueError("restarts needs fall_angle > 0 (a fall is what starts the next)")
         if self.model_depth > 1 and not self.advantage_model:
             raise ValueError("model_depth > 1 needs advantage_model (it looks ahead on the model)")
         if self.actor_replay and self.actor == "softmax" and self.actor_fit != "quadrature":

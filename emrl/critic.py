@@ -195,10 +195,11 @@ class Critic:
         target = reward + discount * self._bootstrap(next_state, omega)[0]  # (13)
         self._fit(np.atleast_2d(state), [action], [target], next_state, [reward], [discount])
 
-    def replay(self, data: dict[str, np.ndarray], omega: Policy,
+    def replay(self, episodes: list[dict[str, np.ndarray]], omega: Policy,
                rng: np.random.Generator) -> None:
-        """Between episodes: the episode joins the buffer, then `replay_sweeps` shuffled passes
-        toward lambda-returns.
+        """Between episodes: the episode's trajectories (one per start, `Episode.arrays`) join
+        the buffer, then `replay_sweeps` shuffled passes toward lambda-returns (cut where a
+        trajectory ends).
 
         Q form: Q over the episode's decision steps. V + A form: V over every control step
         of the episode (lambda per step = trace_lambda^(1/hold)); A over a buffer of the last
@@ -212,35 +213,37 @@ class Critic:
         `value_replay_lambda` (cut where the buffer's episodes end).
         """
         cfg = self.config
-        states, next_states = data["states"][:-1], data["states"][1:]
-        transition = np.concatenate([states, data["actions"][:, None], data["rewards"][:, None],
-                                     data["discounts"][:, None], next_states], axis=1)
+        steps = _joined_steps(episodes, cfg)
+        states, next_states = steps["states"], steps["next_states"]
+        transition = np.concatenate([states, steps["actions"][:, None],
+                                     steps["rewards"][:, None], steps["discounts"][:, None],
+                                     next_states], axis=1)
         self.buffer = np.concatenate([self.buffer, transition])[-cfg.advantage_buffer:]
         if self.v_net is None:
+            trace_lambda = np.where(steps["cut"], 0.0, cfg.trace_lambda)
             for _ in range(cfg.replay_sweeps):
                 bootstrap = self._bootstrap(next_states, omega)
-                targets = lambda_returns(data["rewards"], bootstrap, data["discounts"],
-                                         cfg.trace_lambda)
+                targets = lambda_returns(steps["rewards"], bootstrap, steps["discounts"],
+                                         trace_lambda)
                 order = rng.permutation(targets.size)
-                self._fit(states[order], data["actions"][order], targets[order],
-                          next_states[order], data["rewards"][order], data["discounts"][order])
+                self._fit(states[order], steps["actions"][order], targets[order],
+                          next_states[order], steps["rewards"][order],
+                          steps["discounts"][order])
             return
-        fine = data["step_states"]
-        fine_scaled = self.features(fine[:-1])
-        step_discount = np.full(fine.shape[0] - 1, cfg.gamma)
-        step_discount[-1] *= not data["terminal"]  # nothing follows a fall
-        step_lambda = cfg.trace_lambda ** (1.0 / cfg.hold)
+        fine_scaled = self.features(steps["fine_states"])
+        step_lambda = np.where(steps["fine_cut"], 0.0, cfg.trace_lambda ** (1.0 / cfg.hold))
         s = self.state_scale.size
         b_states, b_actions = self.buffer[:, :s], self.buffer[:, s]
         b_rewards, b_discounts, b_next = self.buffer[:, s + 1], self.buffer[:, s + 2], \
             self.buffer[:, s + 3:]
         inputs = self._inputs(b_states, b_actions)
-        model_inputs, outcomes, model_passes = self._model_data(data, inputs, b_states, b_next,
+        model_inputs, outcomes, model_passes = self._model_data(steps, inputs, b_states, b_next,
                                                                 b_rewards)
         for sweep in range(max(cfg.replay_sweeps, model_passes)):
             if sweep < cfg.replay_sweeps:
-                targets = lambda_returns(data["step_rewards"], self.value(fine[1:]),
-                                         step_discount, step_lambda)
+                targets = lambda_returns(steps["fine_rewards"],
+                                         self.value(steps["fine_next_states"]),
+                                         steps["fine_discounts"], step_lambda)
                 order = rng.permutation(targets.size)
                 self.v_net.partial_fit(fine_scaled[order], targets[order, None],
                                        batch_size=cfg.replay_batch)
@@ -276,7 +279,7 @@ class Critic:
             return q.max(axis=1)
         return (softmax_policy(q, cfg.temperature) * q).sum(axis=1)
 
-    def _model_data(self, data: dict[str, np.ndarray], inputs, b_states, b_next, b_rewards):
+    def _model_data(self, steps: dict[str, np.ndarray], inputs, b_states, b_next, b_rewards):
         """The model's inputs and targets, and its passes this episode: the decision buffer's
         held actions, or (`model_step`) the step buffer, after the episode's steps join it."""
         cfg = self.config
@@ -285,11 +288,9 @@ class Critic:
         if not cfg.model_step:
             return (inputs, self._outcome_targets(b_states, b_next, b_rewards, cfg.hold),
                     max(cfg.model_sweeps, -(-cfg.model_samples // b_rewards.size)))
-        fine = data["step_states"]
-        steps = fine.shape[0] - 1  # only an episode's last hold can be cut short (a fall)
-        actions = np.repeat(data["actions"], cfg.hold)[:steps]
-        transition = np.concatenate([fine[:-1], actions[:, None],
-                                     data["step_rewards"][:, None], fine[1:]], axis=1)
+        transition = np.concatenate([steps["fine_states"], steps["fine_actions"][:, None],
+                                     steps["fine_rewards"][:, None], steps["fine_next_states"]],
+                                    axis=1)
         self.step_buffer = np.concatenate([self.step_buffer, transition])[
             -cfg.advantage_buffer * cfg.hold:]
         s = self.state_scale.size
@@ -316,6 +317,42 @@ class Critic:
     def n_units(self) -> int:
         """Total units of the critic's networks."""
         return sum(net.n_units for net in self.nets().values())
+
+
+def _joined_steps(episodes: list[dict[str, np.ndarray]],
+                  config: AgentConfig) -> dict[str, np.ndarray]:
+    """An episode's trajectories (one per start) as transitions, joined: at decision steps
+    states, actions, rewards, discounts, next_states and `cut` (True at the last step of a
+    trajectory that another follows: a lambda-return stops there); at control steps the same
+    with "fine_" (the action held; the discount 0 after a fall)."""
+    parts: dict[str, list] = {key: [] for key in (
+        "states", "actions", "rewards", "discounts", "next_states", "cut", "fine_states",
+        "fine_actions", "fine_rewards", "fine_discounts", "fine_next_states", "fine_cut")}
+    for number, data in enumerate(episodes):
+        fine = data["step_states"]
+        fine_steps = fine.shape[0] - 1  # only a trajectory's last hold can be cut short
+        fine_discounts = np.full(fine_steps, config.gamma)
+        fine_discounts[-1] *= not data["terminal"]  # nothing follows a fall
+        following = number < len(episodes) - 1
+        arrays = {"states": data["states"][:-1], "actions": data["actions"],
+                  "rewards": data["rewards"], "discounts": data["discounts"],
+                  "next_states": data["states"][1:],
+                  "cut": _last_marked(data["actions"].size, following),
+                  "fine_states": fine[:-1],
+                  "fine_actions": np.repeat(data["actions"], config.hold)[:fine_steps],
+                  "fine_rewards": data["step_rewards"], "fine_discounts": fine_discounts,
+                  "fine_next_states": fine[1:],
+                  "fine_cut": _last_marked(fine_steps, following)}
+        for key, value in arrays.items():
+            parts[key].append(value)
+    return {key: np.concatenate(value) for key, value in parts.items()}
+
+
+def _last_marked(size: int, mark: bool) -> np.ndarray:
+    """A bool array of `size`, its last element `mark`, the others False."""
+    marked = np.zeros(size, bool)
+    marked[-1] = mark
+    return marked
 
 
 def quadrature_grid(torque_limit: float, points: int) -> np.ndarray:

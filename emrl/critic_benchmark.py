@@ -248,7 +248,7 @@ def evaluate_variant(config: AgentConfig, episodes: int, n_pairs: int = 40, n_st
     scores = []
     for _ in range(episodes):
         episode = run_episode(env, learner, behaviour_rng)
-        learner.critic.replay(episode.arrays(), learner.omega, rng)
+        learner.critic.replay([episode.arrays()], learner.omega, rng)
         scores.append(score(learner.critic, tests, learner.umax))
         if len(scores) in decompose:
             scores[-1].update(decompose_slope(learner.critic, tests, env, learner.reference,

@@ -58,15 +58,23 @@ def make_env(config: AgentConfig, seed: int):
     return suite.load(config.domain, config.task, task_kwargs=task_kwargs)
 
 
-def run_episode(env, agent: Agent, rng: np.random.Generator) -> Episode:
-    """Control and critic learning with a fixed actor for one episode (III-D 1)."""
+def run_episode(env, agent: Agent, rng: np.random.Generator, restart: bool = False) -> Episode:
+    """Control and critic learning with a fixed actor from one start (III-D 1), until the
+    episode's time limit or a fall (`fall_angle`). The start is the task's next episode
+    (`env.reset()`), or with `restart` a fresh start of the task's distribution put in place
+    within the running episode, whose clock runs on (`restarts`)."""
     cfg = agent.config
     episode = Episode()
-    time_step = env.reset()
-    state = observation_vector(time_step.observation)
+    if restart:
+        with env.physics.reset_context():
+            env.task.initialize_episode(env.physics)
+        observation = env.task.get_observation(env.physics)
+    else:
+        observation = env.reset().observation
+    state = observation_vector(observation)
     episode.states.append(state)
     episode.step_states.append(state)
-    while not time_step.last():
+    while True:
         action, log_density = agent.act(state, rng)  # 1-1
         reward, discount = 0.0, 1.0
         for _ in range(cfg.hold):  # 1-2, the action held for `hold` control steps
@@ -88,9 +96,18 @@ def run_episode(env, agent: Agent, rng: np.random.Generator) -> Episode:
         episode.discounts.append(discount)
         episode.states.append(next_state)
         state = next_state
-        if episode.terminal:
-            break
-    return episode
+        if episode.terminal or time_step.last():
+            episode.time_over = time_step.last()
+            return episode
+
+
+def run_learning_episode(env, agent: Agent, rng: np.random.Generator) -> list[Episode]:
+    """One learning episode's trajectories: one from the task's start; with `restarts`, each
+    fall is followed by a fresh start until the episode's time limit."""
+    episodes = [run_episode(env, agent, rng)]
+    while agent.config.restarts and not episodes[-1].time_over:
+        episodes.append(run_episode(env, agent, rng, restart=True))
+    return episodes
 
 
 def package_versions() -> dict[str, str]:
@@ -169,10 +186,11 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
              "versions": package_versions()}, indent=2))
     start = time.perf_counter() - (rows[-1]["wall_time"] if rows else 0.0)
     for number in range(len(rows) + 1, episodes + 1):
-        episode = run_episode(env, agent, rng)
-        diagnostics = agent.learn_episode(episode, rng)  # III-D 2
+        episodes = run_learning_episode(env, agent, rng)
+        diagnostics = agent.learn_episode(episodes, rng)  # III-D 2
         result = evaluation.evaluate(eval_env, config.domain, agent.deterministic_policy)
-        row = {"episode": number, "train_return": float(np.sum(episode.step_rewards)),
+        train_return = sum(float(np.sum(episode.step_rewards)) for episode in episodes)
+        row = {"episode": number, "train_return": train_return,
                "solved": int(result.solved), "success_fraction": result.success_fraction,
                "hanging_success": int(result.hanging_success),
                "hanging_return": result.hanging_return, "swingup_time": result.swingup_time,

@@ -242,7 +242,7 @@ def test_model_critic_learns_the_held_action_outcome_and_q_is_r_plus_v():
     rng = np.random.default_rng(0)
     for _ in range(4):  # random held torques from the task's starts
         episode = run.run_episode(env, _RandomActor(config, rng), rng)
-        critic.replay(episode.arrays(), lambda s: np.zeros(len(s)), rng)
+        critic.replay([episode.arrays()], lambda s: np.zeros(len(s)), rng)
     states = critic.buffer[:200, :2]
     actions = rng.uniform(-5, 5, 200)
     truth = rollout.batch_rollout(env, lambda obs: np.full((200, 1), 0.0) + actions[:, None],
@@ -265,7 +265,7 @@ def test_model_depth_looks_ahead_with_the_actor_on_the_model_then_reads_v():
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(1)})
     rng = np.random.default_rng(1)
     for _ in range(2):
-        critic.replay(run.run_episode(env, _RandomActor(config, rng), rng).arrays(),
+        critic.replay([run.run_episode(env, _RandomActor(config, rng), rng).arrays()],
                       lambda s: np.zeros(len(s)), rng)
     states, actions = critic.buffer[:50, :2], rng.uniform(-5, 5, 50)
     with pytest.raises(ValueError, match="needs the critic's policy"):
@@ -302,7 +302,7 @@ def replay_two_episodes(config, seed: int, check) -> list[int]:
     for _ in range(2):
         data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
         lengths.append(data["rewards"].size)
-        critic.replay(data, lambda states: np.zeros(len(states)), rng)
+        critic.replay([data], lambda states: np.zeros(len(states)), rng)
     return lengths
 
 
@@ -433,7 +433,7 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     agent = Agent(config, 5.0)
     rng = np.random.default_rng(0)
     for _ in range(2):  # 140 decision transitions in the buffer
-        agent.learn_episode(run.run_episode(env, agent, rng), rng)
+        agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
     episode = run.run_episode(env, agent, rng)
     actor_calls, model_calls, batches = [], [], []
     spy(agent.actor.net, actor_calls)
@@ -441,7 +441,7 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     original = agent.critic.model_net.partial_fit
     agent.critic.model_net.partial_fit = lambda *a, **k: (batches.append(k["batch_size"]),
                                                           original(*a, **k))[1]
-    agent.learn_episode(episode, rng)
+    agent.learn_episode([episode], rng)
     assert agent.critic.buffer.shape[0] == 210
     assert len(model_calls) == 2 and batches == [30, 30]
     expected = agent.critic._inputs(agent.critic.buffer[:, :2], agent.critic.buffer[:, 2])
@@ -472,7 +472,7 @@ def test_model_samples_sets_the_model_passes_while_the_buffer_is_small():
     for _ in range(4):  # 70, 140, 210, 280 transitions: ceil(300 / size) passes, at least 1
         episode, calls = run.run_episode(env, agent, rng), []
         spy(agent.critic.model_net, calls)  # the replay's calls, not the on-line steps'
-        agent.learn_episode(episode, rng)
+        agent.learn_episode([episode], rng)
         del (agent.critic.model_net.partial_fit, agent.critic.model_net.fit,
              agent.critic.model_net.fit_grid)
         assert {len(inputs) for inputs, _, _ in calls} == {agent.critic.buffer.shape[0]}
@@ -491,11 +491,11 @@ def test_actor_states_draws_that_many_distinct_buffer_states():
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
     agent = Agent(config, 5.0)
     rng = np.random.default_rng(0)
-    agent.learn_episode(run.run_episode(env, agent, rng), rng)
+    agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
     episode = run.run_episode(env, agent, rng)
     calls = []
     spy(agent.actor.net, calls)
-    agent.learn_episode(episode, rng)
+    agent.learn_episode([episode], rng)
     (inputs, _, _), = calls
     states = np.unique(inputs, axis=0)
     last = agent.actor.features(agent.critic.buffer[-100:, :2])
@@ -547,7 +547,7 @@ def test_model_step_learns_each_control_step_and_q_composes_it_hold_times():
     spy(critic.model_net, calls)
     for _ in range(2):
         data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
-        critic.replay(data, lambda s: np.zeros(len(s)), rng)
+        critic.replay([data], lambda s: np.zeros(len(s)), rng)
         steps += data["step_rewards"].size
     # The step buffer: every control step, with the held action of its decision.
     buffer = critic.step_buffer
@@ -591,3 +591,46 @@ def test_model_step_learns_each_control_step_and_q_composes_it_hold_times():
         dataclasses.replace(config, advantage_model=False, advantage_critic=True)
     with pytest.raises(ValueError, match="model_step needs model_samples"):
         dataclasses.replace(config, model_samples=0)
+
+
+def test_restarts_fill_the_episodes_time_with_fresh_starts_after_each_fall():
+    config = dataclasses.replace(default_config("acrobot", "balance"), fall_angle=0.3,
+                                 restarts=True)
+    env = suite.load("acrobot", "balance", task_kwargs={"random": np.random.RandomState(0)})
+    rng = np.random.default_rng(0)
+    episodes = run.run_learning_episode(env, _RandomActor(config, rng), rng)
+    assert len(episodes) > 2
+    assert sum(len(e.step_rewards) for e in episodes) == rollout.episode_steps(env)
+    assert all(e.terminal and not e.time_over for e in episodes[:-1])
+    assert episodes[-1].time_over
+    starts = np.array([e.states[0] for e in episodes])  # the task's starts: near up, still
+    assert np.abs(starts[:, :2]).max() <= 0.05 and not starts[:, 2:].any()
+    assert len(np.unique(starts, axis=0)) == len(episodes)
+    single = dataclasses.replace(config, restarts=False)
+    assert len(run.run_learning_episode(env, _RandomActor(single, rng), rng)) == 1
+    with pytest.raises(ValueError, match="restarts needs fall_angle"):
+        dataclasses.replace(config, fall_angle=0.0)
+
+
+def test_replay_of_several_trajectories_cuts_the_lambda_returns_between_them():
+    config = default_config("pendulum", "swingup")
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(3)})
+    rng = np.random.default_rng(3)
+    data = [run.run_episode(env, _RandomActor(config, rng), rng).arrays() for _ in range(2)]
+    critic = Critic(config, 5.0)
+    critic.v_net.add_unit(np.zeros(critic.features.dim), [5.0], width=10.0)
+    step_lambda = config.trace_lambda ** (1 / config.hold)
+    expected = [lambda_returns(d["step_rewards"], critic.value(d["step_states"][1:]),
+                               np.full(d["step_rewards"].size, config.gamma), step_lambda)
+                for d in data]
+    joined = lambda_returns(np.concatenate([d["step_rewards"] for d in data]),
+                            critic.value(np.concatenate([d["step_states"][1:] for d in data])),
+                            np.full(sum(d["step_rewards"].size for d in data), config.gamma),
+                            step_lambda)
+    calls = []
+    spy(critic.v_net, calls)
+    critic.replay(data, lambda s: np.zeros(len(s)), rng)
+    targets = np.sort(calls[0][1].ravel())  # the first pass over the episode's control steps
+    np.testing.assert_allclose(targets, np.sort(np.concatenate(expected)), rtol=1e-12)
+    assert not np.allclose(targets, np.sort(joined))
+    assert critic.buffer.shape[0] == sum(d["actions"].size for d in data)
