@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import hashlib
 import itertools
 import json
 import math
@@ -43,6 +44,7 @@ from emrl import run
 
 BACKENDS = ("local", "ray")
 _WATCH_SECONDS = 1.0  # how often the local backend checks that its workers are alive
+MAX_NAME = 200  # characters of a run folder name: file systems allow 255 bytes
 PAPER_EPISODES = {("pendulum", "swingup", "softmax"): 17, ("acrobot", "balance", "softmax"): 18,
                   ("pendulum", "swingup", "gradient"): 40, ("acrobot", "balance", "gradient"): 37}
 
@@ -66,10 +68,15 @@ class Job:
 
     @property
     def name(self) -> str:
-        """The run folder's name."""
+        """The run folder's name: the settings spelled out, or if that would be longer than
+        `MAX_NAME`, a digest of them (the folder's config.json has them all)."""
         settings = "".join(f"-{key}={value}" for key, value in self.overrides)
-        return (f"{self.domain}-{self.task}-{self.actor}-{self.critic}{settings}"
-                f"-seed{self.seed}")
+        name = f"{self.domain}-{self.task}-{self.actor}-{self.critic}{settings}-seed{self.seed}"
+        if len(name) <= MAX_NAME:
+            return name
+        digest = hashlib.sha256(settings.encode()).hexdigest()[:12]
+        return (f"{self.domain}-{self.task}-{self.actor}-{self.critic}-{len(self.overrides)}"
+                f"-settings-{digest}-seed{self.seed}")
 
     def config(self) -> config_lib.AgentConfig:
         """The resolved config of this run."""

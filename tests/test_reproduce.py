@@ -285,3 +285,20 @@ def test_a_run_of_the_on_line_actor_from_before_actor_update_is_not_taken_for_a_
     assert AgentConfig.from_dict(saved["config"]) == online
     with pytest.raises(ValueError, match="another config"):
         reproduce.run_job(job, folder)
+
+
+def test_a_run_with_many_settings_gets_a_short_distinct_folder_name(tmp_path):
+    many = {key: "1e-6" for key in ("actor_net.ridge", "critic_net.ridge", "model_net.ridge")}
+    many.update(actor_memory="0", actor_anchor="0", actor_iterations="10", fall_angle="0.5",
+                restarts="true", quadrature_points="41", replay_sweeps="0",
+                online_critic="false", value_replay="10", value_target="greedy")
+    jobs = reproduce.make_jobs([("acrobot", "balance")], ["softmax"], ["best"], range(2), 1,
+                               fixed=many, grid={"temperature": ["0.3", "0.6"]})
+    names = [job.name for job in jobs]
+    assert all(len(name) <= reproduce.MAX_NAME for name in names)
+    assert len(set(names)) == len(jobs) and names == [job.name for job in jobs]
+    assert all(name.startswith("acrobot-balance-softmax-best-14-settings-") for name in names)
+    (tmp_path / names[0]).mkdir()  # a name the file system takes
+    short = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0], 1,
+                                fixed={"hold": "5"})[0]
+    assert short.name == "pendulum-swingup-softmax-best-hold=5-seed0"
