@@ -11,7 +11,11 @@ actor fitted to the soft-max (14) of Q_LQR balances every start):
   Q_LQR over all (x, u_j); and the fraction of states whose argmax_j is within one grid step
   of Q_LQR's;
 - the soft-max target's mean sum_j pi(u_j|x) u_j from the critic and from Q_LQR, each as an
-  RMSE from the LQR's torque, and the run's actor Omega(x) likewise.
+  RMSE from the LQR's torque, and the run's actor Omega(x) likewise;
+- where the critic's error comes from: the same target with the critic's learned model
+  replaced by the true dynamics of the held action (Q = R + gamma^hold V(x'), its own V; V + model
+  critics only), and the model's next-state error (RMSE over (x, u_j), in the critic's scaled
+  state units).
 """
 
 import argparse
@@ -21,6 +25,7 @@ import numpy as np
 import suite
 from emrl import run
 from emrl.critic import quadrature_grid, softmax_policy
+from suite import rollout
 from suite.controllers import AcrobotLQR
 
 from acrobot_margins import visited_states  # the scripts beside this one
@@ -52,8 +57,10 @@ def main() -> None:
     print(f"{states.shape[0]} LQR states; the LQR's torque there has std {torque.std():.2f} N m")
     for number, path in enumerate(agents, 1):
         print(f"run {number}: {path}")
-    print(f"{'run':>4} {'Q shape corr':>12} {'argmax':>7} {'target RMSE':>12} "
-          f"{'Q_LQR target':>12} {'actor RMSE':>10}")
+    print("torques as RMSE from the LQR's (N m): the critic's soft-max target, Q_LQR's, the "
+          "run's actor, and the critic's with the true dynamics")
+    print(f"{'run':>4} {'Q shape corr':>12} {'argmax':>7} {'target':>12} "
+          f"{'Q_LQR target':>12} {'actor':>10} {'true model':>12} {'model error':>11}")
     reference = {}
     for number, (path, agent) in enumerate(agents.items(), 1):
         cfg = agent.config
@@ -70,9 +77,33 @@ def main() -> None:
         argmax = np.mean(np.abs(q.argmax(axis=1) - q_lqr.argmax(axis=1)) <= 1)
         target = softmax_policy(q, cfg.temperature) @ grid
         actor = agent.deterministic_policy(states)[:, 0]
+        true_target, model_error = "-", "-"
+        if agent.critic.model_net is not None:
+            rewards, outcomes = held_outcomes(env, states, grid, cfg.hold, cfg.gamma)
+            true_q = rewards + cfg.gamma ** cfg.hold * agent.critic.value(
+                outcomes.reshape(-1, states.shape[1])).reshape(rewards.shape)
+            true_target = f"{_rmse(softmax_policy(true_q, cfg.temperature) @ grid, torque):.2f}"
+            _, predicted = agent.critic.predict_outcome(np.repeat(states, grid.size, axis=0),
+                                                        np.tile(grid, states.shape[0]))
+            change = (predicted - outcomes.reshape(-1, states.shape[1])) / agent.critic.state_scale
+            model_error = f"{np.sqrt(np.mean(change ** 2)):.3f}"
         print(f"{number:>4} {shape:>12.2f} {argmax:>7.2f} "
               f"{_rmse(target, torque):>12.2f} {_rmse(lqr_target, torque):>12.2f} "
-              f"{_rmse(actor, torque):>10.2f}", flush=True)
+              f"{_rmse(actor, torque):>10.2f} {true_target:>12} {model_error:>11}", flush=True)
+
+
+def held_outcomes(env, states: np.ndarray, grid: np.ndarray, hold: int,
+                  gamma: float) -> tuple[np.ndarray, np.ndarray]:
+    """The true discounted reward (N, J) and next state (N, J, S) of u_j held for `hold`
+    steps from each state."""
+    nq, points = states.shape[1] // 2, grid.size
+    actions = np.tile(grid, states.shape[0])[:, None]
+    out = rollout.batch_rollout(env, lambda observations: actions,
+                                np.repeat(states[:, :nq], points, axis=0),
+                                np.repeat(states[:, nq:], points, axis=0), hold)
+    rewards = (out["rewards"] @ gamma ** np.arange(hold)).reshape(-1, points)
+    following = rollout.observation_vector(out["qpos"][:, -1], out["qvel"][:, -1])
+    return rewards, following.reshape(states.shape[0], points, -1)
 
 
 def _rmse(a: np.ndarray, b: np.ndarray) -> float:
