@@ -15,7 +15,7 @@ from emrl.ngnet import NGnet
 
 @dataclasses.dataclass
 class Episode:
-    """The saved trajectory X of one episode, at decision steps (each action held `hold`)."""
+    """The saved trajectory X from one start, at decision steps (each action held `hold`)."""
 
     states: list = dataclasses.field(default_factory=list)  # x(t), one more than actions
     actions: list = dataclasses.field(default_factory=list)
