@@ -139,7 +139,7 @@ class AgentConfig:
     # on, so that an episode is its time limit of control (10 s on the acrobot) spread over
     # as many starts as it takes. Not the paper's episode (one start); for the acrobot,
     # whose episodes otherwise end ~0.4 s after their start. With the LQR's Q as its critic
-    # the actor then balances 29 / 30 starts after 3 episodes; with its own critic nothing
+    # the actor then solves it in 3, 7 and 4 episodes (seeds 0-2); with its own critic nothing
     # balanced on seeds 0-1 in 20 episodes (docs/findings.md, "Restarts") [here]
     periodic_inputs: bool = True  # angles enter the NGnets as (cos, sin), so that hanging
     # (q = +-pi) is one place, not two ends of the input box [here]
