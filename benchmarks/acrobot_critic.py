@@ -46,6 +46,9 @@ def main() -> None:
         agents = {path: run.load_agent(path).agent for path in args.runs}
     except (OSError, ValueError) as error:
         parser.error(str(error))
+    others = [path for path, agent in agents.items() if agent.config.domain != "acrobot"]
+    if others:
+        parser.error(f"not acrobot runs: {', '.join(others)}")
     rng = np.random.default_rng(args.seed)
     env = suite.load("acrobot", "balance")
     lqr = AcrobotLQR(env)
