@@ -25,10 +25,10 @@ import numpy as np
 import suite
 from emrl import run
 from emrl.critic import quadrature_grid, softmax_policy
-from suite import rollout
 from suite.controllers import AcrobotLQR
 
 from acrobot_margins import visited_states  # the scripts beside this one
+from diagnose_acrobot import held_outcomes
 from diagnose_pendulum import held_q
 
 _FALL = 0.5  # rad: the states compared are those of the LQR within this of the upright
@@ -93,20 +93,6 @@ def main() -> None:
         print(f"{number:>4} {shape:>12.2f} {argmax:>7.2f} "
               f"{_rmse(target, torque):>12.2f} {_rmse(lqr_target, torque):>12.2f} "
               f"{_rmse(actor, torque):>10.2f} {true_target:>12} {model_error:>11}", flush=True)
-
-
-def held_outcomes(env, states: np.ndarray, grid: np.ndarray, hold: int,
-                  gamma: float) -> tuple[np.ndarray, np.ndarray]:
-    """The true discounted reward (N, J) and next state (N, J, S) of u_j held for `hold`
-    steps from each state."""
-    nq, points = states.shape[1] // 2, grid.size
-    actions = np.tile(grid, states.shape[0])[:, None]
-    out = rollout.batch_rollout(env, lambda observations: actions,
-                                np.repeat(states[:, :nq], points, axis=0),
-                                np.repeat(states[:, nq:], points, axis=0), hold)
-    rewards = (out["rewards"] @ gamma ** np.arange(hold)).reshape(-1, points)
-    following = rollout.observation_vector(out["qpos"][:, -1], out["qvel"][:, -1])
-    return rewards, following.reshape(states.shape[0], points, -1)
 
 
 def _rmse(a: np.ndarray, b: np.ndarray) -> float:

@@ -66,26 +66,33 @@ def lqr_value(env, lqr, observations, gamma):
     return out["rewards"] @ gamma ** np.arange(_VALUE_STEPS)
 
 
+def held_outcomes(env, states, grid, hold, gamma, lqr=None, depth=1):
+    """The true discounted reward (N, J) and last state (N, J, S) of u_j held for `hold` steps
+    from each state (angles, then velocities); with `depth` > 1 the LQR acts for `depth` - 1
+    holds after u (`lqr` is used only then). Any hinge-joint task of the suite."""
+    batch, points = states.shape[0], grid.size
+    qpos, qvel = split(np.repeat(states, points, axis=0))
+    actions = np.tile(grid, batch)[:, None]
+    decisions = iter([actions] + [None] * (depth - 1))
+
+    def first_u_then_lqr(x):
+        chosen = next(decisions)
+        return lqr.batch(x) if chosen is None else chosen
+
+    steps = hold * depth
+    out = rollout.batch_rollout(env, held(first_u_then_lqr, hold), qpos, qvel, steps)
+    reward = (out["rewards"] @ gamma ** np.arange(steps)).reshape(batch, points)
+    following = rollout.observation_vector(out["qpos"][:, -1], out["qvel"][:, -1])
+    return reward, following.reshape(batch, points, -1)
+
+
 def lookahead(env, value, grid, hold, gamma, lqr, depth):
     """The greedy policy in R(x, u) + gamma^hold value(x') with the true held dynamics; with
-    `depth` > 1 the LQR acts for the holds after u before `value` is read (`lqr` is used only
-    then). Any hinge-joint task of the suite."""
+    `depth` > 1 the LQR acts for the holds after u before `value` is read (`held_outcomes`)."""
     def policy(observations):
-        batch, points = observations.shape[0], grid.size
-        qpos, qvel = split(np.repeat(observations, points, axis=0))
-        actions = np.tile(grid, batch)[:, None]
-        decisions = iter([actions] + [None] * (depth - 1))
-
-        def first_u_then_lqr(x):
-            chosen = next(decisions)
-            return lqr.batch(x) if chosen is None else chosen
-
-        steps = hold * depth
-        out = rollout.batch_rollout(env, held(first_u_then_lqr, hold), qpos, qvel, steps)
-        reward = out["rewards"] @ gamma ** np.arange(steps)
-        following = rollout.observation_vector(wrap_angle(out["qpos"][:, -1]),
-                                               out["qvel"][:, -1])
-        q = (reward + gamma**steps * value(following)).reshape(batch, points)
+        reward, following = held_outcomes(env, observations, grid, hold, gamma, lqr, depth)
+        values = value(following.reshape(-1, following.shape[-1])).reshape(reward.shape)
+        q = reward + gamma ** (hold * depth) * values
         return grid[np.argmax(q, axis=1)][:, None]
     return policy
 
