@@ -52,10 +52,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     env = suite.load("acrobot", "balance")
     lqr = AcrobotLQR(env)
-    states = visited_states(env, lqr, 40, rng)
-    states = states[np.abs(states[:, :2]).max(axis=1) <= _FALL]
-    states = states[rng.choice(states.shape[0], min(args.states, states.shape[0]),
-                               replace=False)]
+    states = compared_states(env, lqr, args.states, rng)
     torque = lqr.batch(states)[:, 0]
     print(f"{states.shape[0]} LQR states; the LQR's torque there has std {torque.std():.2f} N m")
     for number, path in enumerate(agents, 1):
@@ -85,17 +82,25 @@ def main() -> None:
             rewards, outcomes = held_outcomes(env, states, grid, cfg.hold, cfg.gamma)
             true_q = rewards + cfg.gamma ** cfg.hold * agent.critic.value(
                 outcomes.reshape(-1, states.shape[1])).reshape(rewards.shape)
-            true_target = f"{_rmse(softmax_policy(true_q, cfg.temperature) @ grid, torque):.2f}"
+            true_target = f"{rmse(softmax_policy(true_q, cfg.temperature) @ grid, torque):.2f}"
             _, predicted = agent.critic.predict_outcome(np.repeat(states, grid.size, axis=0),
                                                         np.tile(grid, states.shape[0]))
             change = (predicted - outcomes.reshape(-1, states.shape[1])) / agent.critic.state_scale
             model_error = f"{np.sqrt(np.mean(change ** 2)):.3f}"
         print(f"{number:>4} {shape:>12.2f} {argmax:>7.2f} "
-              f"{_rmse(target, torque):>12.2f} {_rmse(lqr_target, torque):>12.2f} "
-              f"{_rmse(actor, torque):>10.2f} {true_target:>12} {model_error:>11}", flush=True)
+              f"{rmse(target, torque):>12.2f} {rmse(lqr_target, torque):>12.2f} "
+              f"{rmse(actor, torque):>10.2f} {true_target:>12} {model_error:>11}", flush=True)
 
 
-def _rmse(a: np.ndarray, b: np.ndarray) -> float:
+def compared_states(env, lqr: AcrobotLQR, count: int, rng: np.random.Generator) -> np.ndarray:
+    """Up to `count` states (N, 4) that the noisy LQR visits within `_FALL` of the upright."""
+    states = visited_states(env, lqr, 40, rng)
+    states = states[np.abs(states[:, :2]).max(axis=1) <= _FALL]
+    return states[rng.choice(states.shape[0], min(count, states.shape[0]), replace=False)]
+
+
+def rmse(a: np.ndarray, b: np.ndarray) -> float:
+    """The root mean square of a - b."""
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
