@@ -72,7 +72,7 @@ class Agent:
         lambda-returns, then actor learning (III-D 2)."""
         data = [episode.arrays() for episode in episodes]
         self.critic.replay(data, self.actor.deterministic, rng)
-        diagnostics = critic_diagnostics(self.critic, data[0])
+        diagnostics = critic_diagnostics(self.critic, data)
         if self.config.actor_replay:  # the buffer's states: no actions or densities needed
             states = self.critic.buffer_states(self.config.actor_replay)
             if 0 < self.config.actor_states < states.shape[0]:
@@ -122,13 +122,21 @@ class Agent:
         return agent
 
 
-def critic_diagnostics(critic: Critic, data: dict[str, np.ndarray]) -> dict[str, float]:
-    """The critic against the episode's own discounted returns (Monte-Carlo, behaviour policy)."""
-    rewards, discounts = data["rewards"], data["discounts"]
-    returns = lambda_returns(rewards, np.zeros_like(rewards), discounts, 1.0)
-    horizon = int(np.ceil(rewards.size / 2))  # returns of the first half see far enough
-    q = critic.q(data["states"][:horizon], data["actions"][:horizon])
-    spread = np.std(q) * np.std(returns[:horizon])
-    correlation = float(np.corrcoef(q, returns[:horizon])[0, 1]) if spread > 0 else 0.0
+def critic_diagnostics(critic: Critic,
+                       trajectories: list[dict[str, np.ndarray]]) -> dict[str, float]:
+    """The critic against the episode's own discounted returns (Monte-Carlo, behaviour policy),
+    over the first half of each trajectory (one per start), whose returns see far enough."""
+    states, actions, returns = [], [], []
+    for data in trajectories:
+        rewards = data["rewards"]
+        horizon = int(np.ceil(rewards.size / 2))
+        states.append(data["states"][:horizon])
+        actions.append(data["actions"][:horizon])
+        returns.append(lambda_returns(rewards, np.zeros_like(rewards), data["discounts"],
+                                      1.0)[:horizon])
+    returns = np.concatenate(returns)
+    q = critic.q(np.concatenate(states), np.concatenate(actions))
+    spread = np.std(q) * np.std(returns)
+    correlation = float(np.corrcoef(q, returns)[0, 1]) if spread > 0 else 0.0
     return {"critic_mc_correlation": correlation,
-            "critic_mc_rmse": float(np.sqrt(np.mean((q - returns[:horizon]) ** 2)))}
+            "critic_mc_rmse": float(np.sqrt(np.mean((q - returns) ** 2)))}

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import suite
+from emrl import agent as agent_module
 from emrl import run
 from emrl.actor import GradientActor, SoftmaxActor
 from emrl.config import AgentConfig, default_config, with_overrides
@@ -634,3 +635,30 @@ def test_replay_of_several_trajectories_cuts_the_lambda_returns_between_them():
     np.testing.assert_allclose(targets, np.sort(np.concatenate(expected)), rtol=1e-12)
     assert not np.allclose(targets, np.sort(joined))
     assert critic.buffer.shape[0] == sum(d["actions"].size for d in data)
+
+
+def test_critic_diagnostics_pool_the_first_half_of_every_trajectory():
+    class LinearCritic:  # Q(x, u) = x_0 + u, to read the diagnostics against
+        def q(self, states, actions):
+            return states[:, 0] + actions
+
+    rng = np.random.default_rng(0)
+    trajectories = []
+    for decisions in (6, 3):
+        trajectories.append({"states": rng.normal(size=(decisions + 1, 2)),
+                             "actions": rng.normal(size=decisions),
+                             "rewards": rng.uniform(size=decisions),
+                             "discounts": np.full(decisions, 0.9)})
+    q, returns = [], []
+    for data in trajectories:  # the first ceil(T/2) decisions of each: 3 and 2
+        half = -(-data["actions"].size // 2)
+        q.append(data["states"][:half, 0] + data["actions"][:half])
+        returns.append(lambda_returns(data["rewards"], np.zeros(data["rewards"].size),
+                                      data["discounts"], 1.0)[:half])
+    q, returns = np.concatenate(q), np.concatenate(returns)
+    diagnostics = agent_module.critic_diagnostics(LinearCritic(), trajectories)
+    assert q.size == 5
+    assert diagnostics["critic_mc_correlation"] == pytest.approx(np.corrcoef(q, returns)[0, 1])
+    assert diagnostics["critic_mc_rmse"] == pytest.approx(np.sqrt(np.mean((q - returns) ** 2)))
+    alone = agent_module.critic_diagnostics(LinearCritic(), trajectories[:1])
+    assert alone["critic_mc_rmse"] != pytest.approx(diagnostics["critic_mc_rmse"])
