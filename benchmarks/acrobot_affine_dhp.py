@@ -26,7 +26,7 @@ from emrl.critic import quadrature_grid, softmax_policy
 from suite.controllers import AcrobotLQR
 
 from acrobot_critic import compared_states, rmse  # the scripts beside this one
-from acrobot_value_forms import _affine_model, _central_slopes, _dual_heuristic, _line_integral
+from acrobot_value_forms import affine_model, central_slopes, dual_heuristic, line_integral
 from diagnose_acrobot import balanced, held, held_outcomes
 
 
@@ -58,19 +58,19 @@ def main() -> None:
         grid = quadrature_grid(agent.torque_limit, cfg.quadrature_points)
         scale = np.asarray(cfg.state_scale, dtype=float)
         buffer = agent.critic.buffer
-        affine = _affine_model(buffer, scale, agent.torque_limit)
+        affine = affine_model(buffer, scale, agent.torque_limit)
         near = buffer[:, :scale.size]
         near = near[np.linalg.norm(near / scale, axis=1) <= args.near]
         if near.shape[0] < 2 * (scale.size + 1):
             print(f"{number:>4} {near.shape[0]:>11}   too few states near the upright")
             continue
-        field = _dual_heuristic(affine, _central_slopes(affine, scale), None, near, grid, cfg,
+        field = dual_heuristic(affine, central_slopes(affine, scale), None, near, grid, cfg,
                                 args.rounds)
         row = [f"{number:>4} {near.shape[0]:>11}"]
         for lookahead in (_true_lookahead(env, grid, cfg), _model_lookahead(affine, grid)):
             def policy(observations, lookahead=lookahead):
                 rewards, following = lookahead(observations)
-                q = rewards + cfg.gamma ** cfg.hold * _line_integral(field, following)
+                q = rewards + cfg.gamma ** cfg.hold * line_integral(field, following)
                 return (softmax_policy(q, cfg.temperature) @ grid)[:, None]
             count = balanced(env, held(policy, cfg.hold), evaluation.N_STATES)
             row.append(f"{rmse(policy(states)[:, 0], torque):>22.2f} "

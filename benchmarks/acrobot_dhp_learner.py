@@ -25,7 +25,7 @@ from emrl.agent import Agent
 from emrl.config import default_config, parse_overrides, with_overrides
 from emrl.critic import quadrature_grid
 
-from acrobot_value_forms import _affine_model, _central_slopes, _dual_heuristic, _line_integral
+from acrobot_value_forms import affine_model, central_slopes, dual_heuristic, line_integral
 
 
 class FieldCritic:
@@ -40,7 +40,7 @@ class FieldCritic:
                                           np.tile(grid, states.shape[0]))
         following = following.reshape(states.shape[0], grid.size, -1)
         return (rewards.reshape(-1, grid.size)
-                + self.discount * _line_integral(self.field, following))
+                + self.discount * line_integral(self.field, following))
 
 
 def transitions(data: dict[str, np.ndarray]) -> np.ndarray:
@@ -85,8 +85,8 @@ def main() -> None:
         near = states[np.linalg.norm(states / scale, axis=1) <= args.near]
         learned = near.shape[0] >= args.min_near
         if learned:
-            affine = _affine_model(buffer, scale, agent.torque_limit)
-            field = _dual_heuristic(affine, _central_slopes(affine, scale), None, near, grid,
+            affine = affine_model(buffer, scale, agent.torque_limit)
+            field = dual_heuristic(affine, central_slopes(affine, scale), None, near, grid,
                                     cfg, args.rounds)
             critic = FieldCritic(affine, field, cfg.gamma ** cfg.hold)
             agent.actor.learn(states[-cfg.actor_replay:], None, None, critic, rng)

@@ -108,7 +108,7 @@ def main() -> None:
         def policy(observations):
             step_rewards, outcomes = held_outcomes(env, observations, grid, config.hold,
                                                    config.gamma)
-            q = step_rewards + discount * _line_integral(field, outcomes)
+            q = step_rewards + discount * line_integral(field, outcomes)
             return (softmax_policy(q, config.temperature) @ grid)[:, None]
         count = balanced(env, held(policy, config.hold), evaluation.N_STATES)
         return f"; acting by it, balanced {count} / {evaluation.N_STATES}"
@@ -130,7 +130,7 @@ def main() -> None:
     for degree in (1, 2, 3):
         field = _least_squares(data, gradients, scale, degree)
         print(f"  dV/dx of degree {degree} fitted to V_LQR's gradients: "
-              f"{target(_line_integral(field, following)):.2f} (relative fit error "
+              f"{target(line_integral(field, following)):.2f} (relative fit error "
               f"{_relative_error(field(data), gradients):.2f})"
               + (balance(field) if degree == 1 else ""), flush=True)
 
@@ -143,26 +143,26 @@ def main() -> None:
         return lqr.batch(x)[:, 0]
 
     dhp = {"DHP of the LQR's closed loop": (
-               true_outcome, _central_slopes(true_outcome, scale, lqr_torque), lqr_torque, data),
-           "DHP value iteration": (true_outcome, _central_slopes(true_outcome, scale), None,
+               true_outcome, central_slopes(true_outcome, scale, lqr_torque), lqr_torque, data),
+           "DHP value iteration": (true_outcome, central_slopes(true_outcome, scale), None,
                                    data)}
     if agent is not None:
         model = agent.critic.predict_outcome
         dhp["DHP of the LQR's closed loop through the run's model"] = (
-            model, _central_slopes(model, scale, lqr_torque), lqr_torque, data)
+            model, central_slopes(model, scale, lqr_torque), lqr_torque, data)
         dhp["DHP value iteration through the run's model, its units' slopes"] = (
             model, _local_slopes(agent.critic), None, data)
-        affine = _affine_model(agent.critic.buffer, scale, env.physics.torque_limit())
+        affine = affine_model(agent.critic.buffer, scale, env.physics.torque_limit())
         near = agent.critic.buffer[:, :scale.size]
         near = near[np.linalg.norm(near / scale, axis=1) <= _NEAR]
         dhp["DHP value iteration through an affine model of the run's buffer"] = (
-            affine, _central_slopes(affine, scale), None, data)
+            affine, central_slopes(affine, scale), None, data)
         dhp[f"the same at the run's {near.shape[0]} buffer states within {_NEAR:g} "
-            "(scaled) of the upright"] = (affine, _central_slopes(affine, scale), None, near)
+            "(scaled) of the upright"] = (affine, central_slopes(affine, scale), None, near)
     for name, (outcome, slopes, policy, fit_states) in dhp.items():
-        field = _dual_heuristic(outcome, slopes, policy, fit_states, grid, config, args.rounds)
+        field = dual_heuristic(outcome, slopes, policy, fit_states, grid, config, args.rounds)
         print(f"  dV/dx of degree 1 by {args.rounds} rounds of {name}: "
-              f"{target(_line_integral(field, following)):.2f} (relative error from V_LQR's "
+              f"{target(line_integral(field, following)):.2f} (relative error from V_LQR's "
               f"gradients {_relative_error(field(data), gradients):.2f}){balance(field)}",
               flush=True)
     if agent is None:
@@ -197,7 +197,7 @@ def _least_squares(states, targets, scale, degree: int):
     return lambda x: _polynomial(x, scale, degree) @ coefficients
 
 
-def _line_integral(field, following: np.ndarray) -> np.ndarray:
+def line_integral(field, following: np.ndarray) -> np.ndarray:
     """V(x'_j) - V(x'_0) (N, J) from a gradient field, by the trapezoid rule along j."""
     middle = 0.5 * (following[:, 1:] + following[:, :-1])
     step = following[:, 1:] - following[:, :-1]
@@ -209,7 +209,7 @@ def _relative_error(estimate: np.ndarray, truth: np.ndarray) -> float:
     return float(np.sqrt(((estimate - truth) ** 2).sum() / (truth ** 2).sum()))
 
 
-def _dual_heuristic(outcome, slopes, policy, states, grid, config, rounds: int):
+def dual_heuristic(outcome, slopes, policy, states, grid, config, rounds: int):
     """A linear field dV/dx fitted `rounds` times by least squares toward the DHP targets
     dR/dx + gamma^hold (dx'/dx)' dV/dx(x') at `states` (0 beyond a fall); `outcome(x, u)`
     gives the held action's reward (N,) and next state (N, S), `slopes(x, u)` their
@@ -230,7 +230,7 @@ def _dual_heuristic(outcome, slopes, policy, states, grid, config, rounds: int):
         following = following.reshape(rewards.shape + (scale.size,))
     for _ in range(rounds):
         if policy is None:
-            q = rewards + config.gamma ** config.hold * _line_integral(field, following)
+            q = rewards + config.gamma ** config.hold * line_integral(field, following)
             actions = softmax_policy(q, config.temperature) @ grid
         else:
             actions = policy(states)
@@ -242,8 +242,8 @@ def _dual_heuristic(outcome, slopes, policy, states, grid, config, rounds: int):
     return field
 
 
-def _central_slopes(outcome, scale: np.ndarray, policy=None):
-    """`slopes` for `_dual_heuristic` by central differences of `outcome`; with `policy`, of
+def central_slopes(outcome, scale: np.ndarray, policy=None):
+    """`slopes` for `dual_heuristic` by central differences of `outcome`; with `policy`, of
     the closed loop (u = policy(x) at the perturbed states), else with u held fixed."""
     steps = np.diag(scale * _DIFFERENCE)
 
@@ -261,7 +261,7 @@ def _central_slopes(outcome, scale: np.ndarray, policy=None):
     return slopes
 
 
-def _affine_model(buffer: np.ndarray, scale: np.ndarray, torque_limit: float):
+def affine_model(buffer: np.ndarray, scale: np.ndarray, torque_limit: float):
     """`outcome(x, u)` of least squares on the buffer's held-action transitions whose angles
     are within `_AFFINE_ANGLE` rad: x' affine in (x, u), R quadratic in (x, u) (scaled)."""
     size = scale.size
