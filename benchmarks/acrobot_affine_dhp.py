@@ -21,11 +21,11 @@ import argparse
 import numpy as np
 
 import suite
-from emrl import evaluation, run
+from emrl import evaluation
 from emrl.critic import quadrature_grid, softmax_policy
 from suite.controllers import AcrobotLQR
 
-from acrobot_critic import compared_states, rmse  # the scripts beside this one
+from acrobot_critic import compared_states, load_acrobot_agents, rmse  # the scripts beside this one
 from acrobot_value_forms import affine_model, central_slopes, dual_heuristic, line_integral
 from diagnose_acrobot import balanced, held, held_outcomes
 
@@ -40,13 +40,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.rounds < 1 or args.near <= 0 or args.states < 2:
         parser.error("--rounds must be >= 1, --near > 0 and --states >= 2")
-    try:
-        agents = {path: run.load_agent(path).agent for path in args.runs}
-    except (OSError, ValueError) as error:
-        parser.error(str(error))
-    others = [path for path, agent in agents.items() if agent.config.domain != "acrobot"]
-    if others:
-        parser.error(f"not acrobot runs: {', '.join(others)}")
+    agents = load_acrobot_agents(parser, args.runs)
     env = suite.load("acrobot", "balance")
     lqr = AcrobotLQR(env)
     states = compared_states(env, lqr, args.states, np.random.default_rng(args.seed))

@@ -42,13 +42,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.states < 2:
         parser.error("--states must be >= 2")
-    try:
-        agents = {path: run.load_agent(path).agent for path in args.runs}
-    except (OSError, ValueError) as error:
-        parser.error(str(error))
-    others = [path for path, agent in agents.items() if agent.config.domain != "acrobot"]
-    if others:
-        parser.error(f"not acrobot runs: {', '.join(others)}")
+    agents = load_acrobot_agents(parser, args.runs)
     rng = np.random.default_rng(args.seed)
     env = suite.load("acrobot", "balance")
     lqr = AcrobotLQR(env)
@@ -90,6 +84,19 @@ def main() -> None:
         print(f"{number:>4} {shape:>12.2f} {argmax:>7.2f} "
               f"{rmse(target, torque):>12.2f} {rmse(lqr_target, torque):>12.2f} "
               f"{rmse(actor, torque):>10.2f} {true_target:>12} {model_error:>11}", flush=True)
+
+
+def load_acrobot_agents(parser: argparse.ArgumentParser, paths: list[str]) -> dict:
+    """The agents of acrobot run folders (or agent.npz files) by path; a file that cannot be
+    read, or a run of another domain, ends the script through `parser.error`."""
+    try:
+        agents = {path: run.load_agent(path).agent for path in paths}
+    except (OSError, ValueError) as error:
+        parser.error(str(error))
+    others = [path for path, agent in agents.items() if agent.config.domain != "acrobot"]
+    if others:
+        parser.error(f"not acrobot runs: {', '.join(others)}")
+    return agents
 
 
 def compared_states(env, lqr: AcrobotLQR, count: int, rng: np.random.Generator) -> np.ndarray:
