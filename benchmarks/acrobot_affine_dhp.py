@@ -26,7 +26,8 @@ from emrl.critic import quadrature_grid, softmax_policy
 from suite.controllers import AcrobotLQR
 
 from acrobot_critic import compared_states, load_acrobot_agents, rmse  # the scripts beside this one
-from acrobot_value_forms import affine_model, central_slopes, dual_heuristic, line_integral
+from acrobot_value_forms import (affine_model, central_slopes, dual_heuristic, line_integral,
+                                 near_upright)
 from diagnose_acrobot import balanced, held, held_outcomes
 
 
@@ -53,8 +54,7 @@ def main() -> None:
         scale = np.asarray(cfg.state_scale, dtype=float)
         buffer = agent.critic.buffer
         affine = affine_model(buffer, scale, agent.torque_limit)
-        near = buffer[:, :scale.size]
-        near = near[np.linalg.norm(near / scale, axis=1) <= args.near]
+        near = near_upright(buffer[:, :scale.size], scale, args.near)
         if near.shape[0] < 2 * (scale.size + 1):
             print(f"{number:>4} {near.shape[0]:>11}   too few states near the upright")
             continue

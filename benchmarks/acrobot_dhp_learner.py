@@ -25,7 +25,8 @@ from emrl.agent import Agent
 from emrl.config import default_config, parse_overrides, with_overrides
 from emrl.critic import quadrature_grid
 
-from acrobot_value_forms import affine_model, central_slopes, dual_heuristic, line_integral
+from acrobot_value_forms import (affine_model, central_slopes, dual_heuristic, line_integral,
+                                 near_upright)
 
 
 class FieldCritic:
@@ -82,7 +83,7 @@ def main() -> None:
         buffer = np.concatenate([buffer] + [transitions(d) for d in data])[
             -cfg.advantage_buffer:]
         states = buffer[:, :scale.size]
-        near = states[np.linalg.norm(states / scale, axis=1) <= args.near]
+        near = near_upright(states, scale, args.near)
         learned = near.shape[0] >= args.min_near
         if learned:
             affine = affine_model(buffer, scale, agent.torque_limit)

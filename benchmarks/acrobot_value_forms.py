@@ -153,8 +153,7 @@ def main() -> None:
         dhp["DHP value iteration through the run's model, its units' slopes"] = (
             model, _local_slopes(agent.critic), None, data)
         affine = affine_model(agent.critic.buffer, scale, env.physics.torque_limit())
-        near = agent.critic.buffer[:, :scale.size]
-        near = near[np.linalg.norm(near / scale, axis=1) <= _NEAR]
+        near = near_upright(agent.critic.buffer[:, :scale.size], scale, _NEAR)
         dhp["DHP value iteration through an affine model of the run's buffer"] = (
             affine, central_slopes(affine, scale), None, data)
         dhp[f"the same at the run's {near.shape[0]} buffer states within {_NEAR:g} "
@@ -259,6 +258,11 @@ def central_slopes(outcome, scale: np.ndarray, policy=None):
             state_slope[:, k] = (up_state - down_state) / (2 * step[k])
         return reward_slope, state_slope
     return slopes
+
+
+def near_upright(states: np.ndarray, scale: np.ndarray, radius: float) -> np.ndarray:
+    """The states (N, S) within `radius` of the upright, |x / state_scale| <= radius."""
+    return states[np.linalg.norm(states / scale, axis=1) <= radius]
 
 
 def affine_model(buffer: np.ndarray, scale: np.ndarray, torque_limit: float):
