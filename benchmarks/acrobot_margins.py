@@ -119,7 +119,7 @@ def main() -> None:
     states = visited_states(env, lqr, 40, rng)
     order = rng.permutation(states.shape[0])
     train, test = states[order[:args.states]], states[order[args.states:][:1000]]
-    config = config_lib.default_config("acrobot", "balance")
+    config = config_lib.default_config("acrobot", "balance", critic="best")
     for periodic in (config.periodic_inputs, not config.periodic_inputs):
         features = StateFeatures(config.state_scale, periodic)
         inputs = "angles as (cos, sin)" if periodic else "raw angles"

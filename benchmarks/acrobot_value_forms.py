@@ -80,7 +80,7 @@ def main() -> None:
                              "critic")
             config = agent.config
         else:
-            config = with_overrides(default_config("acrobot", "balance"),
+            config = with_overrides(default_config("acrobot", "balance", critic="best"),
                                     parse_overrides(args.set))
     except (OSError, ValueError) as error:
         parser.error(str(error))

@@ -117,8 +117,9 @@ def main() -> None:
     if min(args.episodes, args.starts, args.depth) < 1 or args.sweeps < 0 or args.noise < 0:
         parser.error("--episodes, --starts and --depth must be >= 1, --sweeps and --noise >= 0")
     try:
-        cfg = config_lib.with_overrides(config_lib.default_config("acrobot", "balance"),
-                                        config_lib.parse_overrides(args.set))
+        cfg = config_lib.with_overrides(
+            config_lib.default_config("acrobot", "balance", critic="best"),
+            config_lib.parse_overrides(args.set))
     except ValueError as error:
         parser.error(str(error))
     rng = np.random.default_rng(args.seed)

@@ -11,6 +11,7 @@ from emrl.actor import make_actor
 from emrl.config import AgentConfig
 from emrl.critic import Critic, lambda_returns
 from emrl.ngnet import NGnet
+from emrl.value_gradient import ValueGradientCritic
 
 
 @dataclasses.dataclass
@@ -44,7 +45,8 @@ class Agent:
         """A fresh agent: an empty critic and an actor of wide exploration."""
         self.config = config
         self.torque_limit = float(torque_limit)
-        self.critic = Critic(config, torque_limit)
+        self.critic = (ValueGradientCritic if config.value_gradient else Critic)(config,
+                                                                                 torque_limit)
         self.actor = make_actor(config, torque_limit)
         self.critic.policy = self.actor.deterministic  # Omega, in the model's lookahead
 
@@ -58,7 +60,7 @@ class Agent:
 
     def value(self, states: np.ndarray) -> np.ndarray:
         """The critic's value of states (T,): its V net, or Q(x, Omega(x)) for a Q critic."""
-        if self.critic.v_net is not None:
+        if self.critic.has_value:
             return self.critic.value(states)
         return self.critic.q(states, self.actor.deterministic(states))
 
@@ -73,7 +75,9 @@ class Agent:
         data = [episode.arrays() for episode in episodes]
         self.critic.replay(data, self.actor.deterministic, rng)
         diagnostics = critic_diagnostics(self.critic, data)
-        if self.config.actor_replay:  # the buffer's states: no actions or densities needed
+        if not self.critic.ready:  # nothing yet for the actor to learn from
+            diagnostics["actor_weight_ess"] = float("nan")
+        elif self.config.actor_replay:  # the buffer's states: no actions or densities needed
             states = self.critic.buffer_states(self.config.actor_replay)
             if 0 < self.config.actor_states < states.shape[0]:
                 states = states[rng.choice(states.shape[0], self.config.actor_states,
@@ -97,8 +101,7 @@ class Agent:
         for name, net in self.nets().items():
             for key, value in net.state_dict().items():
                 arrays[f"{name}/{key}"] = value
-        arrays["critic_buffer"] = self.critic.buffer
-        arrays["critic_step_buffer"] = self.critic.step_buffer
+        arrays.update(self.critic.state_arrays())
         arrays["agent_config"] = np.array(self.config.to_json())
         arrays["torque_limit"] = np.array(self.torque_limit)
         return arrays
@@ -116,9 +119,7 @@ class Agent:
             attribute = {"critic_q": "q_net", "critic_v": "v_net", "critic_model": "model_net",
                          "actor": "net"}[name]
             setattr(owner, attribute, restored)
-        agent.critic.buffer = np.array(arrays["critic_buffer"], dtype=float)
-        if "critic_step_buffer" in arrays:  # files from before model_step lack it (empty)
-            agent.critic.step_buffer = np.array(arrays["critic_step_buffer"], dtype=float)
+        agent.critic.load_state_arrays(arrays)
         return agent
 
 

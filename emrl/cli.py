@@ -42,7 +42,9 @@ def _parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=_non_negative_int, default=0)
     train.add_argument("--out", type=pathlib.Path, required=True, help="run folder to write")
     train.add_argument("--actor", choices=("softmax", "gradient"), default="softmax")
-    train.add_argument("--critic", choices=("best", "faithful"), default="best")
+    train.add_argument("--critic", choices=("default", "best", "faithful", "value_gradient"),
+                       default="default",
+                       help="default: the task's (pendulum best, acrobot value_gradient)")
     train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override a config value, e.g. temperature=0.3 (repeatable)")
     train.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
@@ -60,7 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
                            help="comma-separated DOMAIN/TASK")
     reproduce.add_argument("--actors", default="softmax,gradient", help="comma-separated")
-    reproduce.add_argument("--critics", default="best", help="comma-separated: best, faithful")
+    reproduce.add_argument("--critics", default="default",
+                           help="comma-separated: default (each task's), best, faithful, "
+                                "value_gradient")
     reproduce.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                            help="override a config value in every run (repeatable)")
     reproduce.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2",
@@ -182,7 +186,7 @@ def _reproduce(args) -> None:
         raise ValueError("--address needs --backend ray")
     jobs = reproduce.make_jobs(
         _task_list(args.tasks), _choices(args.actors, config.ACTORS, "actor"),
-        _choices(args.critics, config.CRITICS, "critic"),
+        _choices(args.critics, ("default",) + config.CRITICS, "critic"),
         range(args.first_seed, args.first_seed + args.seeds), args.episodes,
         fixed=config.parse_overrides(args.set), grid=_grid(args.grid))
     run.make_writable_folder(args.out / "runs")

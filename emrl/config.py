@@ -8,7 +8,7 @@ import json
 from emrl.ngnet import NGnetConfig
 
 ACTORS = ("softmax", "gradient")
-CRITICS = ("faithful", "best")
+CRITICS = ("faithful", "best", "value_gradient")
 ACTOR_FITS = ("importance", "quadrature")
 ACTOR_UPDATES = ("online", "batch")
 VALUE_TARGETS = ("behaviour", "softmax", "greedy")
@@ -27,7 +27,9 @@ class AgentConfig:
     domain: str = "pendulum"
     task: str = "swingup"
     actor: str = "softmax"  # [paper] "softmax" (III-C) or "gradient" (the previous method)
-    critic: str = "best"  # "faithful" (13) on-line only, or "best": the measured variant
+    critic: str = "best"  # "faithful" (13) on-line only; "best": the measured NGnet critic;
+    # "value_gradient": the value-gradient critic (`value_gradient` below), the acrobot's
+    # default (TASK_CRITICS)
     train_init: str = "default"  # training starts: the task's default [paper] or an init of it
     gamma: float = 0.99  # discount per 0.01 s step; horizon 1 s as Doya's tau = 1 s [Doya]
     temperature: float = 0.5  # T of the soft-max (14), in Q units [here]
@@ -57,6 +59,18 @@ class AgentConfig:
     # greedy (20-27) 14.5 (125), 0.95; behaviour 13.5 (114), 1.00 / 13 (112), 0.99. Acrobot:
     # nothing balanced either way (docs/findings.md) [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
+    value_gradient: bool = False  # the critic is emrl/value_gradient.py's, no NGnets: an
+    # affine model of the held action and a quadratic V learned by DHP, about the upright;
+    # between episodes only. On the acrobot the NGnet critics never gave a target the actor
+    # could balance with; this one does (docs/findings.md, "The acrobot learned") [here]
+    value_gradient_near: float = 0.1  # its DHP states: the buffer's within this (scaled
+    # norm) of the upright; chosen on the buffers of acrobot seeds 0-2 [here]
+    value_gradient_min_states: int = 50  # no fit (Q = 0, the actor not fitted) below this
+    # many such states; 100 had given median 25.5 against 11.5 on acrobot tuning seeds 20-27
+    # (benchmarks/acrobot_dhp_learner.py --min-near); below ~50 DHP diverged [here]
+    value_gradient_rounds: int = 100  # DHP value-iteration rounds of each fit [here]
+    value_gradient_angle: float = 0.25  # rad: the affine model's transitions, every angle
+    # within this [here]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
     advantage_model: bool = True  # V + model form: Q = R^ + gamma^k V(x^'), see critic.py;
@@ -177,6 +191,11 @@ class AgentConfig:
                 self.advantage_model and self.value_replay and not self.value_replay_lambda):
             raise ValueError("value_target softmax or greedy needs advantage_model, value_replay "
                              "> 0 and value_replay_lambda = 0 (its Q is the model's)")
+        if self.value_gradient and (self.online_critic or not self.actor_replay
+                                    or self.domain != "acrobot"):
+            raise ValueError("value_gradient needs online_critic=false and actor_replay > 0 "
+                             "and is for the acrobot (its V is a quadratic about the upright); "
+                             "use --critic value_gradient")
         if self.restarts and not self.fall_angle:
             raise ValueError("restarts needs fall_angle > 0 (a fall is what starts the next)")
         if self.model_depth > 1 and not self.advantage_model:
@@ -216,6 +235,12 @@ class AgentConfig:
             "gradient_step": self.gradient_step > 0,
             "gradient_noise": self.gradient_noise >= 0,
             "fall_angle": self.fall_angle >= 0,
+            "value_gradient_near": self.value_gradient_near > 0,
+            "value_gradient_min_states": isinstance(self.value_gradient_min_states, int)
+            and self.value_gradient_min_states >= 1,
+            "value_gradient_rounds": isinstance(self.value_gradient_rounds, int)
+            and self.value_gradient_rounds >= 1,
+            "value_gradient_angle": self.value_gradient_angle > 0,
             "state_scale": len(self.state_scale) > 0 and all(s > 0 for s in self.state_scale),
         }
         for name, ok in checks.items():
@@ -271,6 +296,23 @@ def _faithful(config: AgentConfig) -> AgentConfig:
                                train_init="default", **_ONLINE_ACTOR)
 
 
+def _value_gradient(config: AgentConfig) -> AgentConfig:
+    """The value-gradient critic with the learner it was measured with (docs/findings.md,
+    "The acrobot learned"): restarts after a fall at 0.5 rad, a fine quadrature grid (41)
+    and an actor fit that follows each episode's target (no memory or anchor, 10 batch
+    iterations, ridge 1e-6), its angles as they are (not periodic). Acrobot only."""
+    if config.domain != "acrobot":
+        raise ValueError("critic value_gradient is for the acrobot only (its V is a quadratic "
+                         "about the upright)")
+    actor_net = dataclasses.replace(config.actor_net, ridge=1e-6)
+    return dataclasses.replace(config, critic="value_gradient", value_gradient=True,
+                               online_critic=False, advantage_critic=False,
+                               advantage_model=False, replay_sweeps=0, value_replay=0,
+                               fall_angle=0.5, restarts=True, periodic_inputs=False,
+                               quadrature_points=41, actor_memory=0.0, actor_anchor=0.0,
+                               actor_iterations=10, actor_net=actor_net)
+
+
 _TASK_DEFAULTS = {
     # T = 0.15 and mixed starts: seeds 0-3, 4/4 solved within 40 episodes (T = 0.1: 3/4,
     # T = 0.25: 2/3 with nu1 = 4); upright starts alone never learned to swing up from hanging.
@@ -283,18 +325,35 @@ _TASK_DEFAULTS = {
 }
 
 
+# The critic each task learns with by default: on the acrobot no NGnet critic balanced
+# anything (README), the value-gradient critic solved 8 / 8 tuning seeds 20-27, median 4.5
+# episodes (emrl reproduce --seeds 8 --first-seed 20 --tasks acrobot/balance --actors softmax
+# --critics value_gradient; docs/findings.md)
+TASK_CRITICS = {("acrobot", "balance"): "value_gradient"}
+
+
+def default_critic(domain: str, task: str) -> str:
+    """The critic variant a task learns with unless told otherwise (`TASK_CRITICS`)."""
+    return TASK_CRITICS.get((domain, task), "best")
+
+
 def default_config(domain: str, task: str, actor: str = "softmax",
-                   critic: str = "best") -> AgentConfig:
-    """The documented defaults of a task, for the given actor and critic variant."""
+                   critic: str = "default") -> AgentConfig:
+    """The documented defaults of a task, for the given actor and critic variant ("default":
+    the task's, `default_critic`)."""
     if (domain, task) not in _TASK_DEFAULTS:
         valid = ", ".join(f"{d} {t}" for d, t in _TASK_DEFAULTS)
         raise ValueError(f"no learner config for {domain} {task}; valid: {valid}")
+    if critic == "default":
+        critic = default_critic(domain, task)
     config = AgentConfig(domain=domain, task=task, actor=actor, critic="best",
                          **_TASK_DEFAULTS[(domain, task)])
     if actor == "gradient":
         config = dataclasses.replace(config, **_ONLINE_ACTOR)
     if critic not in CRITICS:
         raise ValueError(f"critic must be one of {', '.join(CRITICS)}; got {critic!r}")
+    if critic == "value_gradient":
+        return _value_gradient(config)
     return _faithful(config) if critic == "faithful" else config
 
 

@@ -46,20 +46,8 @@ class Critic:
         self.state_scale = np.asarray(config.state_scale, dtype=float)
         self.features = StateFeatures(config.state_scale, config.periodic_inputs)
         self.torque_limit = float(torque_limit)
-        state_dim, input_dim = self.state_scale.size, self.features.dim
-        # Q, or A in the V + A form; the model of the V + model form.
-        self.q_net = self.model_net = None
-        if config.advantage_model:
-            self.model_net = NGnet(input_dim + 1, state_dim + 1, config.model_net)
-        else:
-            self.q_net = NGnet(input_dim + 1, 1, config.critic_net)
-        self.v_net = None
-        if config.advantage_critic:  # V(x) takes the state part of the critic's unit widths
-            widths = np.broadcast_to(np.asarray(config.critic_net.init_width, float),
-                                     (input_dim + 1,))
-            v_config = dataclasses.replace(config.critic_net,
-                                           init_width=tuple(float(w) for w in widths[:-1]))
-            self.v_net = NGnet(input_dim, 1, v_config)
+        state_dim = self.state_scale.size
+        self.q_net, self.v_net, self.model_net = self._networks()
         self.policy: Policy | None = None  # Omega, for the model's lookahead (model_depth)
         # The last `advantage_buffer` decision transitions (x, u, R, gamma^k, x') of all
         # episodes: replayed by the A net or the model; their states are the actor's data.
@@ -67,6 +55,29 @@ class Critic:
         # With `model_step`, the last advantage_buffer x hold control steps (x, u, r, x'):
         # the step model's data.
         self.step_buffer = np.zeros((0, 2 * state_dim + 2))
+
+    def _networks(self) -> tuple[NGnet | None, NGnet | None, NGnet | None]:
+        """Q (or A in the V + A form), V and the model, None where the form has none."""
+        config, input_dim = self.config, self.features.dim
+        q_net = model_net = v_net = None
+        if config.advantage_model:
+            model_net = NGnet(input_dim + 1, self.state_scale.size + 1, config.model_net)
+        else:
+            q_net = NGnet(input_dim + 1, 1, config.critic_net)
+        if config.advantage_critic:  # V(x) takes the state part of the critic's unit widths
+            widths = np.broadcast_to(np.asarray(config.critic_net.init_width, float),
+                                     (input_dim + 1,))
+            v_config = dataclasses.replace(config.critic_net,
+                                           init_width=tuple(float(w) for w in widths[:-1]))
+            v_net = NGnet(input_dim, 1, v_config)
+        return q_net, v_net, model_net
+
+    @property
+    def has_value(self) -> bool:
+        """Whether the form has a V(x) of its own (`value`)."""
+        return self.v_net is not None
+
+    ready = True  # whether Q is there for the actor to learn from (see ValueGradientCritic)
 
     # ----------------------------------------------------------------- evaluation
     def _inputs(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -213,12 +224,9 @@ class Critic:
         `value_replay_lambda` (cut where the buffer's episodes end).
         """
         cfg = self.config
-        steps = _joined_steps(episodes, cfg)
+        steps = joined_steps(episodes, cfg)
+        self._extend_buffer(steps)
         states, next_states = steps["states"], steps["next_states"]
-        transition = np.concatenate([states, steps["actions"][:, None],
-                                     steps["rewards"][:, None], steps["discounts"][:, None],
-                                     next_states], axis=1)
-        self.buffer = np.concatenate([self.buffer, transition])[-cfg.advantage_buffer:]
         if self.v_net is None:
             trace_lambda = np.where(steps["cut"], 0.0, cfg.trace_lambda)
             for _ in range(cfg.replay_sweeps):
@@ -267,6 +275,14 @@ class Critic:
                        else self._one_step_values(b_states, b_rewards, b_discounts, b_next))
             self.v_net.partial_fit(inputs[order, :-1], targets[order, None],  # x's features
                                    batch_size=cfg.replay_batch)
+
+    def _extend_buffer(self, steps: dict[str, np.ndarray]) -> None:
+        """An episode's decision transitions (`joined_steps`) join the buffer, which keeps the
+        last `advantage_buffer`."""
+        transition = np.concatenate([steps["states"], steps["actions"][:, None],
+                                     steps["rewards"][:, None], steps["discounts"][:, None],
+                                     steps["next_states"]], axis=1)
+        self.buffer = np.concatenate([self.buffer, transition])[-self.config.advantage_buffer:]
 
     def _one_step_values(self, states, rewards, discounts, next_states) -> np.ndarray:
         """The V targets of the buffer passes (`value_target`): R + gamma^k V(x') of the
@@ -318,8 +334,18 @@ class Critic:
         """Total units of the critic's networks."""
         return sum(net.n_units for net in self.nets().values())
 
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """What the critic holds besides its networks, for agent.npz: its buffers."""
+        return {"critic_buffer": self.buffer, "critic_step_buffer": self.step_buffer}
 
-def _joined_steps(episodes: list[dict[str, np.ndarray]],
+    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        """Inverse of `state_arrays`; files from before model_step lack the step buffer."""
+        self.buffer = np.array(arrays["critic_buffer"], dtype=float)
+        if "critic_step_buffer" in arrays:
+            self.step_buffer = np.array(arrays["critic_step_buffer"], dtype=float)
+
+
+def joined_steps(episodes: list[dict[str, np.ndarray]],
                   config: AgentConfig) -> dict[str, np.ndarray]:
     """An episode's trajectories (one per start) as transitions, joined: at decision steps
     states, actions, rewards, discounts, next_states and `cut` (True at the last step of a

@@ -87,16 +87,19 @@ class Job:
 def make_jobs(tasks: Iterable[tuple[str, str]], actors: Iterable[str], critics: Iterable[str],
               seeds: Iterable[int], episodes: int, fixed: dict[str, str] | None = None,
               grid: dict[str, list[str]] | None = None) -> list[Job]:
-    """Every combination, each config checked now, so that bad input stops before any run."""
+    """Every combination (critic "default": each task's own), each config checked now, so that
+    bad input stops before any run; a combination named twice runs once."""
     fixed, grid = dict(fixed or {}), dict(grid or {})
     overlap = set(fixed) & set(grid)
     if overlap:
         raise ValueError(f"{', '.join(sorted(overlap))} given both in --set and in --grid")
     points = [tuple(zip(grid, values)) for values in itertools.product(*grid.values())]
-    jobs = [Job(domain, task, actor, critic, seed, episodes,
-                tuple(sorted(fixed.items())) + point)
+    jobs = [Job(domain, task, actor,
+                config_lib.default_critic(domain, task) if critic == "default" else critic,
+                seed, episodes, tuple(sorted(fixed.items())) + point)
             for (domain, task), actor, critic, point, seed in itertools.product(
                 tasks, actors, critics, points, seeds)]
+    jobs = list(dict.fromkeys(jobs))
     if not jobs:
         raise ValueError("nothing to run: no tasks, actors, critics or seeds")
     for job in jobs:

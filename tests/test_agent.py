@@ -409,7 +409,8 @@ def test_periodic_features_join_the_two_sides_of_the_wrap():
 
 
 def test_a_fall_ends_the_training_episode_as_terminal():
-    config = dataclasses.replace(default_config("acrobot", "balance"), fall_angle=0.3)
+    config = dataclasses.replace(default_config("acrobot", "balance", critic="best"),
+                                 fall_angle=0.3)
     env = suite.load("acrobot", "balance", task_kwargs={"random": np.random.RandomState(0)})
     rng = np.random.default_rng(0)
     episode = run.run_episode(env, _RandomActor(config, rng), rng)
@@ -595,8 +596,8 @@ def test_model_step_learns_each_control_step_and_q_composes_it_hold_times():
 
 
 def test_restarts_fill_the_episodes_time_with_fresh_starts_after_each_fall():
-    config = dataclasses.replace(default_config("acrobot", "balance"), fall_angle=0.3,
-                                 restarts=True)
+    config = dataclasses.replace(default_config("acrobot", "balance", critic="best"),
+                                 fall_angle=0.3, restarts=True)
     env = suite.load("acrobot", "balance", task_kwargs={"random": np.random.RandomState(0)})
     rng = np.random.default_rng(0)
     episodes = run.run_learning_episode(env, _RandomActor(config, rng), rng)

@@ -14,8 +14,13 @@ success dips after some episodes on other seeds, see the README), so that last-b
 differences of BLAS and libm on other machines, which change a run a little, do not turn the
 test on a dip.
 
-The acrobot learns nothing yet (see the README): its test checks that a short run stays finite
-with bounded units and is evaluated, not a learned return.
+The acrobot is learned by the value-gradient critic (`--critic value_gradient`), measured with
+`emrl train acrobot balance --critic value_gradient --episodes 40 --seed 20` (2026-12-16; seed
+20 of the README's tuning runs): nothing is fitted and nothing balances after episodes 1-3
+(too few states near the upright), then the deterministic actor balances all 30 evaluation
+starts after episodes 4-14, its mean evaluation return 964-966 (the LQR's 965). The default
+acrobot learner (the V + model critic) balances nothing (README); its test checks that a
+short run stays finite with bounded units and is evaluated, not a learned return.
 """
 
 import numpy as np
@@ -34,8 +39,17 @@ def test_pendulum_learns_to_swing_up_and_balance():
     assert last["critic_mc_correlation"] > 0.5
 
 
+def test_acrobot_value_gradient_critic_learns_to_balance():
+    config = default_config("acrobot", "balance", critic="value_gradient")
+    rows = run.train(config, seed=20, episodes=6)
+    assert all(row["success_fraction"] == 0.0 and np.isnan(row["actor_weight_ess"])
+               for row in rows[:3])  # the actor not fitted yet
+    assert rows[-1]["success_fraction"] >= 0.9 and rows[-1]["solved"]
+    assert rows[-1]["eval_mean_return"] >= 800.0
+
+
 def test_acrobot_short_run_stays_finite_and_bounded(tmp_path):
-    config = default_config("acrobot", "balance")
+    config = default_config("acrobot", "balance", critic="best")
     rows = run.train(config, seed=0, episodes=3, out=tmp_path / "acrobot", media=False)
     assert [row["episode"] for row in rows] == [1, 2, 3]
     assert all(np.isfinite(row["eval_mean_return"]) and row["eval_mean_return"] > 0

@@ -1,0 +1,284 @@
+"""The value-gradient critic [here]: Q(x, u) = R^(x, u) + gamma^k V(x^'(x, u)) about the upright.
+
+Both parts are least squares on the critic's buffer of decision transitions (x, u, R,
+gamma^k, x'), refitted after every episode:
+- an affine model of the held action, x' affine and R quadratic in (x, u), from the
+  transitions whose angles are all within `value_gradient_angle` rad;
+- a field dV/dx linear in x, learned by dual heuristic programming (DHP; Werbos 1992,
+  "Approximate dynamic programming for real-time control and neural modeling"):
+  `value_gradient_rounds` rounds of value iteration on dV/dx at the buffer's states within
+  `value_gradient_near` (scaled) of the upright, toward dR/dx + gamma^k (dx'/dx)' dV/dx(x')
+  with u the soft-max (14) target mean of the current Q; dV/dx = 0 past a fall (terminal).
+Q's differences along u are the field's integral along the model's line of outcomes, which is
+all the soft-max sees.
+
+Why: on the acrobot no NGnet critic's Q gave the actor a target it could balance with, while
+a linear dV/dx fitted to the LQR's value gradients did (docs/findings.md, "Values or their
+gradients"). A symmetric field (a quadratic V) solved fewer acrobot tuning seeds (20-27: 6 / 8,
+median 13.5, against 7 / 8, median 11.5; docs/findings.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from emrl.config import AgentConfig
+from emrl.critic import Critic, Policy, joined_steps, fallen, quadrature_grid, softmax_policy
+
+
+class Quadratic:
+    """f(x) = c + g.w + w.H w / 2 of the scaled input w = x / scale, H symmetric."""
+
+    def __init__(self, scale: np.ndarray, constant: float, linear: np.ndarray,
+                 hessian: np.ndarray):
+        self.scale = np.asarray(scale, dtype=float)
+        self.constant, self.linear = float(constant), np.asarray(linear, dtype=float)
+        self.hessian = np.asarray(hessian, dtype=float)
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """f at inputs (N, D) -> (N,)."""
+        w = np.atleast_2d(inputs) / self.scale
+        return self.constant + w @ self.linear + 0.5 * np.einsum("nd,de,ne->n", w,
+                                                                 self.hessian, w)
+
+    def gradient(self, inputs: np.ndarray) -> np.ndarray:
+        """df/dx at inputs (N, D) -> (N, D), in the inputs' own units."""
+        w = np.atleast_2d(inputs) / self.scale
+        return (self.linear + w @ self.hessian) / self.scale
+
+    @classmethod
+    def fit_values(cls, inputs: np.ndarray, targets: np.ndarray,
+                   scale: np.ndarray) -> Quadratic:
+        """Least squares on values: the monomials of w up to degree 2."""
+        w = np.atleast_2d(inputs) / scale
+        rows, cols = np.triu_indices(w.shape[1])
+        design = np.concatenate([np.ones((w.shape[0], 1)), w, w[:, rows] * w[:, cols]],
+                                axis=1)
+        coefficients = np.linalg.lstsq(design, targets, rcond=None)[0]
+        size = w.shape[1]
+        hessian = np.zeros((size, size))
+        hessian[rows, cols] = coefficients[1 + size:]
+        hessian = hessian + hessian.T  # w_a w_b (a < b) is H_ab; w_a^2 / 2 is H_aa / 2
+        return cls(scale, coefficients[0], coefficients[1:1 + size], hessian)
+
+
+class LinearField:
+    """A gradient field dV/dx = [1, w] C, linear in the scaled state w = x / scale, 0 at
+    fallen states (V is flat past a fall: terminal); not constrained to be a gradient (C's
+    linear part need not be symmetric), so V is read along paths (`along_line`)."""
+
+    def __init__(self, config: AgentConfig, coefficients: np.ndarray):
+        self.config = config
+        self.scale = np.asarray(config.state_scale, dtype=float)
+        self.coefficients = np.asarray(coefficients, dtype=float)  # (S + 1, S)
+
+    def __call__(self, states: np.ndarray) -> np.ndarray:
+        """dV/dx at states (N, S) -> (N, S)."""
+        states = np.atleast_2d(states)
+        field = self.coefficients[0] + (states / self.scale) @ self.coefficients[1:]
+        return np.where(fallen(states, self.config)[:, None], 0.0, field)
+
+    @classmethod
+    def fit(cls, config: AgentConfig, states: np.ndarray, gradients: np.ndarray,
+            solve: np.ndarray | None = None) -> LinearField:
+        """Least squares of the field on `gradients` (N, S) at `states`; `solve`, the
+        pseudo-inverse of the design [1, w] there, when it is at hand."""
+        if solve is None:
+            solve = np.linalg.pinv(cls.design(states, config))
+        return cls(config, solve @ gradients)
+
+    @staticmethod
+    def design(states: np.ndarray, config: AgentConfig) -> np.ndarray:
+        """The least-squares design [1, w] at states, (N, S + 1)."""
+        w = np.atleast_2d(states) / np.asarray(config.state_scale, dtype=float)
+        return np.concatenate([np.ones((w.shape[0], 1)), w], axis=1)
+
+    def along_line(self, start: np.ndarray, direction: np.ndarray,
+                   length: np.ndarray) -> np.ndarray:
+        """The integral of the field along x(v) = start + v direction, v from 0 to `length`
+        (signed), (N,): exact, as the field is linear in v where the line is not fallen,
+        an interval of v (every angle within +-fall_angle), and 0 elsewhere."""
+        start, direction = np.atleast_2d(start), np.atleast_2d(direction)
+        w_start, w_direction = start / self.scale, direction / self.scale
+        linear = self.coefficients[1:]
+        slope_0 = ((self.coefficients[0] + w_start @ linear) * direction).sum(axis=1)
+        slope_1 = ((w_direction @ linear) * direction).sum(axis=1)
+        low, high = np.full(start.shape[0], -np.inf), np.full(start.shape[0], np.inf)
+        limit = self.config.fall_angle
+        if limit > 0:
+            angles = self.scale.size // 2
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ends = (np.stack([-limit - start[:, :angles], limit - start[:, :angles]])
+                        / direction[:, :angles])
+            still = direction[:, :angles] == 0  # a constant angle: in or out everywhere
+            inside = np.abs(start[:, :angles]) <= limit
+            low = np.max(np.where(still, np.where(inside, -np.inf, np.inf), ends.min(axis=0)),
+                         axis=1, initial=-np.inf)
+            high = np.min(np.where(still, np.where(inside, np.inf, -np.inf), ends.max(axis=0)),
+                          axis=1, initial=np.inf)
+        high = np.maximum(low, high)  # an empty interval: the same point twice
+
+        def primitive(v):
+            return slope_0 * v + 0.5 * slope_1 * v * v
+        return (primitive(np.clip(length, low, high))
+                - primitive(np.clip(np.zeros_like(length), low, high)))
+
+
+class AffineModel:
+    """The held action's outcome: x' = x + [1, w] C and R quadratic, w = (x, u) scaled."""
+
+    def __init__(self, change: np.ndarray, reward: Quadratic):
+        self.change, self.reward = np.asarray(change, dtype=float), reward
+        size = self.change.shape[1]
+        # dx'_s / dx_k = delta_ks + C[1 + k, s] / scale_k, the same everywhere
+        self.state_slope = np.eye(size) + self.change[1:1 + size] / reward.scale[:size, None]
+        self.action_direction = self.change[-1] / reward.scale[-1]  # dx' / du
+
+    @classmethod
+    def fit(cls, transitions: np.ndarray, state_scale: np.ndarray, torque_limit: float,
+            angle: float) -> AffineModel | None:
+        """Least squares on the transitions (x, u, R, gamma^k, x') whose angles are all
+        within `angle`; None with fewer of them than the model's coefficients."""
+        size = state_scale.size
+        states = transitions[:, :size]
+        rows = np.abs(states[:, :size // 2]).max(axis=1) <= angle
+        inputs = transitions[rows, :size + 1]
+        scale = np.append(state_scale, torque_limit)
+        if rows.sum() < (size + 2) * (size + 3) // 2:
+            return None
+        design = np.concatenate([np.ones((inputs.shape[0], 1)), inputs / scale], axis=1)
+        change = np.linalg.lstsq(design, transitions[rows, size + 3:] - inputs[:, :size],
+                                 rcond=None)[0]
+        return cls(change, Quadratic.fit_values(inputs, transitions[rows, size + 1], scale))
+
+    def outcome(self, states: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, ...]:
+        """R^ (N,) and x^' (N, S) of holding u (N,) from x (N, S)."""
+        inputs = np.concatenate([states, np.reshape(actions, (-1, 1))], axis=1)
+        scaled = inputs / self.reward.scale
+        following = states + self.change[0] + scaled @ self.change[1:]
+        return self.reward(inputs), following
+
+    def reward_slope(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """dR^/dx at (x, u), (N, S)."""
+        inputs = np.concatenate([states, np.reshape(actions, (-1, 1))], axis=1)
+        return self.reward.gradient(inputs)[:, :states.shape[1]]
+
+
+class ValueGradientCritic(Critic):
+    """Q(x, u) from an affine model and a DHP-learned linear dV/dx (module docstring), no
+    NGnets; it learns between episodes only. Q = 0 until the buffer has
+    `value_gradient_min_states` states near the upright."""
+
+    has_value = True
+
+    def __init__(self, config: AgentConfig, torque_limit: float):
+        """An unfitted critic (Q = 0) with an empty buffer."""
+        super().__init__(config, torque_limit)
+        self.model: AffineModel | None = None
+        self.field: LinearField | None = None
+
+    def _networks(self) -> tuple[None, None, None]:
+        return None, None, None
+
+    @property
+    def ready(self) -> bool:
+        """Whether the critic has been fitted (else Q and V read 0)."""
+        return self.field is not None
+
+    def value(self, states: np.ndarray) -> np.ndarray:
+        """V(x), (N,): the field's integral along the straight line from the upright (V = 0
+        there; the level of V is not learned)."""
+        states = np.atleast_2d(states)
+        if not self.ready:
+            return np.zeros(states.shape[0])
+        return self.field.along_line(np.zeros_like(states), states, np.ones(states.shape[0]))
+
+    def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Q(x, u) = R^(x, u) + gamma^k V(x^'(x, u)), (N,), V read as V(x^'(x, 0)) plus the
+        field's integral along the model's line of outcomes x^'(x, v), v from 0 to u."""
+        states = np.atleast_2d(states)
+        if not self.ready:
+            return np.zeros(states.shape[0])
+        return self._lookahead(self.model, self.field, states, actions, level=True)
+
+    def _lookahead(self, model: AffineModel, field: LinearField, states: np.ndarray,
+                   actions: np.ndarray, level: bool) -> np.ndarray:
+        """Q as in `q`; without `level`, V(x^'(x, 0)) left out (a constant per state, which the
+        soft-max (14) does not see)."""
+        actions = np.reshape(actions, -1)
+        rewards, _ = model.outcome(states, actions)
+        _, start = model.outcome(states, np.zeros_like(actions))
+        value = field.along_line(start, np.broadcast_to(model.action_direction, start.shape),
+                                 actions)
+        if level:
+            value = value + field.along_line(np.zeros_like(start), start,
+                                             np.ones(start.shape[0]))
+        return rewards + self.config.gamma ** self.config.hold * value
+
+    def step(self, state, action, reward: float, discount: float, next_state,
+             omega: Policy) -> None:
+        """No on-line learning (the config requires online_critic=false)."""
+        raise ValueError("the value-gradient critic learns between episodes only")
+
+    def replay(self, episodes: list[dict[str, np.ndarray]], omega: Policy,
+               rng: np.random.Generator) -> None:
+        """Between episodes: the episode's transitions join the buffer, then `fit`."""
+        self._extend_buffer(joined_steps(episodes, self.config))
+        self.fit()
+
+    def fit(self) -> None:
+        """Refits the model and the field on the buffer's transitions (x, u, R, gamma^k, x');
+        keeps the last fit while too few states are near the upright."""
+        cfg = self.config
+        states = self.buffer[:, :self.state_scale.size]
+        near = states[np.linalg.norm(states / self.state_scale, axis=1)
+                      <= cfg.value_gradient_near]
+        if near.shape[0] < cfg.value_gradient_min_states:
+            return
+        model = AffineModel.fit(self.buffer, self.state_scale, self.torque_limit,
+                                cfg.value_gradient_angle)
+        if model is not None:
+            self.model, self.field = model, self._dual_heuristic(model, near)
+
+    def _dual_heuristic(self, model: AffineModel, states: np.ndarray) -> LinearField:
+        """`value_gradient_rounds` rounds of DHP value iteration at `states`, from dV/dx = 0."""
+        cfg = self.config
+        discount = cfg.gamma ** cfg.hold
+        grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
+        on_grid = np.repeat(states, grid.size, axis=0), np.tile(grid, states.shape[0])
+        solve = np.linalg.pinv(LinearField.design(states, cfg))
+        field = LinearField(cfg, np.zeros((states.shape[1] + 1, states.shape[1])))
+        for _ in range(cfg.value_gradient_rounds):
+            q = self._lookahead(model, field, *on_grid, level=False).reshape(-1, grid.size)
+            actions = softmax_policy(q, cfg.temperature) @ grid  # u of (14), held
+            _, after = model.outcome(states, actions)
+            field = LinearField.fit(cfg, states, model.reward_slope(states, actions)  # DHP
+                                    + discount * field(after) @ model.state_slope.T, solve)
+        return field
+
+    # ----------------------------------------------------------------- files
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """The buffers and, once fitted, the coefficients ("critic_value_gradient/...")."""
+        arrays = super().state_arrays()
+        if self.ready:
+            parts = {"change": self.model.change, "reward_constant": self.model.reward.constant,
+                     "reward_linear": self.model.reward.linear,
+                     "reward_hessian": self.model.reward.hessian,
+                     "field": self.field.coefficients}
+            arrays.update({f"critic_value_gradient/{key}": np.asarray(value)
+                           for key, value in parts.items()})
+        return arrays
+
+    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        """Inverse of `state_arrays`."""
+        super().load_state_arrays(arrays)
+        prefix = "critic_value_gradient/"
+        if prefix + "field" not in arrays:
+            return
+        part = {key[len(prefix):]: np.asarray(value, dtype=float)
+                for key, value in arrays.items() if key.startswith(prefix)}
+        scale = np.append(self.state_scale, self.torque_limit)
+        reward = Quadratic(scale, part["reward_constant"], part["reward_linear"],
+                           part["reward_hessian"])
+        self.model = AffineModel(part["change"], reward)
+        self.field = LinearField(self.config, part["field"])

@@ -1,0 +1,154 @@
+"""The value-gradient critic: its least squares, DHP against the Riccati solution, files."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from emrl.agent import Agent
+from emrl.config import default_config, with_overrides
+from emrl.value_gradient import AffineModel, LinearField, Quadratic, ValueGradientCritic
+
+SCALE = np.array([0.3, 0.6, 2.0, 4.0])
+
+
+def _random_quadratic(rng, size):
+    root = rng.normal(size=(size, size))
+    return rng.normal(), rng.normal(size=size), root + root.T
+
+
+def test_a_quadratic_fitted_to_values_is_recovered_and_its_gradient_is_its_derivative():
+    rng = np.random.default_rng(0)
+    root = rng.normal(size=(4, 4))
+    truth = Quadratic(SCALE, rng.normal(), rng.normal(size=4), root + root.T)
+    x = rng.uniform(-1, 1, (200, 4)) * SCALE
+    fitted = Quadratic.fit_values(x, truth(x), SCALE)
+    np.testing.assert_allclose(fitted.hessian, truth.hessian, atol=1e-8)
+    np.testing.assert_allclose(fitted.linear, truth.linear, atol=1e-8)
+    assert fitted.constant == pytest.approx(truth.constant)
+    step = 1e-6 * SCALE[1]
+    up, down = x[:3].copy(), x[:3].copy()
+    up[:, 1] += step
+    down[:, 1] -= step
+    np.testing.assert_allclose((truth(up) - truth(down)) / (2 * step),
+                               truth.gradient(x[:3])[:, 1], rtol=1e-5)
+
+
+def test_the_fields_line_integral_is_exact_and_zero_past_a_fall():
+    config = default_config("acrobot", "balance", critic="value_gradient")  # falls at 0.5
+    rng = np.random.default_rng(4)
+    field = LinearField(config, rng.normal(size=(5, 4)))
+    x = rng.uniform(-0.8, 0.8, (200, 4)) * SCALE  # none fallen
+    np.testing.assert_allclose(LinearField.fit(config, x, field(x)).coefficients,
+                               field.coefficients, atol=1e-10)
+    start = np.array([[0.1, -0.2, 0.5, 1.0], [0.45, 0.0, 0.0, 0.0], [0.6, 0.0, 1.0, 0.0],
+                      [0.0, 0.1, 0.0, 0.0]])
+    direction = np.array([[0.1, 0.2, -0.3, 0.4], [0.1, 0.0, 1.0, 0.0], [-0.1, 0.0, 0.0, 0.0],
+                          [0.0, 0.0, 2.0, 0.0]])
+    length = np.array([3.0, 1.5, 4.0, -2.0])  # crosses in, out, into the box; in throughout
+    v = np.linspace(0, 1, 200001)[:, None] * length  # (K, N): the trapezoid rule, finely
+    points = start + v[..., None] * direction
+    slopes = (field(points.reshape(-1, 4)).reshape(points.shape) * direction).sum(axis=2)
+    trapezoid = (0.5 * (slopes[1:] + slopes[:-1]) * np.diff(v, axis=0)).sum(axis=0)
+    np.testing.assert_allclose(field.along_line(start, direction, length), trapezoid,
+                               atol=1e-5)  # the trapezoid's error at the jumps ~ its step
+    assert np.all(trapezoid[:3] != 0)
+
+
+def _linear_system(rng, torque_limit, samples):
+    """Transitions (x, u, R, gamma^k, x') of x' = A x + B u, R = -x'Qx - r u^2."""
+    dt = 0.1
+    a = np.eye(4) + dt * np.array([[0, 0, 1, 0], [0, 0, 0, 1], [2, -1, 0, 0], [-1, 3, 0, 0]])
+    b = dt * np.array([0.0, 0.0, -1.0, 2.0])
+    q, r = np.diag([4.0, 2.0, 0.2, 0.1]), 0.5
+    x = rng.uniform(-1, 1, (samples, 4)) * SCALE * 0.03
+    u = rng.uniform(-torque_limit, torque_limit, samples)
+    following = x @ a.T + u[:, None] * b
+    rewards = -np.einsum("ni,ij,nj->n", x, q, x) - r * u**2
+    buffer = np.concatenate([x, u[:, None], rewards[:, None], np.ones((samples, 1)),
+                             following], axis=1)
+    return buffer, a, b, q, r
+
+
+def _riccati(a, b, q, r, discount, rounds=2000):
+    """P of V(x) = -x'Px for max sum discount^t (-x'Qx - r u^2), x' = Ax + Bu."""
+    p = np.zeros_like(q)
+    b = b[:, None]
+    for _ in range(rounds):
+        gain = np.linalg.solve(r + discount * b.T @ p @ b, discount * b.T @ p @ a)
+        p = q + r * gain.T @ gain + discount * (a - b @ gain).T @ p @ (a - b @ gain)
+    return p
+
+
+def test_affine_model_recovers_a_linear_system_and_dhp_its_riccati_value():
+    rng = np.random.default_rng(1)
+    config = default_config("acrobot", "balance", critic="value_gradient")
+    torque_limit = 5.0
+    buffer, a, b, q, r = _linear_system(rng, torque_limit, 400)
+    model = AffineModel.fit(buffer, SCALE, torque_limit, angle=1.0)
+    x, u = buffer[:5, :4], buffer[:5, 4]
+    rewards, following = model.outcome(x, u)
+    np.testing.assert_allclose(following, buffer[:5, 7:], atol=1e-10)
+    np.testing.assert_allclose(rewards, buffer[:5, 5], atol=1e-10)
+    np.testing.assert_allclose(model.state_slope, a.T, atol=1e-10)  # row k: d x' / d x_k
+    np.testing.assert_allclose(model.reward_slope(x, u), -2 * x @ q, atol=1e-10)
+
+    critic = ValueGradientCritic(dataclasses.replace(
+        config, value_gradient_near=1.0, value_gradient_rounds=300, quadrature_points=201,
+        value_gradient_angle=1.0), torque_limit)
+    critic.buffer = buffer
+    critic.fit()
+    linear = -2 * SCALE[:, None] * _riccati(a, b, q, r, config.gamma ** config.hold)
+    # dV/dx = -2Px for V = -x'Px; the greedy u stays within the limits there (|u| <= 2.3),
+    # where the soft-max mean of a Q quadratic in u is its maximum: DHP's value iteration
+    # is then Riccati's
+    size = np.abs(linear).max()
+    np.testing.assert_allclose(critic.field.coefficients[1:], linear, atol=1e-4 * size)
+    np.testing.assert_allclose(critic.field.coefficients[0], 0.0, atol=1e-4 * size)
+    x, u = buffer[:50, :4], np.linspace(-2, 2, 50)
+    p = _riccati(a, b, q, r, config.gamma ** config.hold)
+    rewards, following = critic.model.outcome(x, u)  # Q = R + gamma^k V(x'), V = -x'Px
+    np.testing.assert_allclose(critic.q(x, u), rewards - config.gamma ** config.hold * np.einsum(
+        "ni,ij,nj->n", following, p, following), rtol=1e-4)
+
+
+def test_the_critic_waits_for_near_states_and_the_actor_with_it():
+    config = default_config("acrobot", "balance", critic="value_gradient")
+    agent = Agent(config, 5.0)
+    assert agent.nets().keys() == {"actor"} and agent.critic.n_units == 0
+    assert not agent.critic.ready
+    np.testing.assert_array_equal(agent.critic.q(np.zeros((3, 4)), [0.0, 1.0, 2.0]), 0.0)
+    rng = np.random.default_rng(2)
+    buffer, *_ = _linear_system(rng, 5.0, config.value_gradient_min_states - 1)
+    far = buffer.copy()
+    far[:, [0, 7]] += 0.2  # away from the upright
+    agent.critic.buffer = np.concatenate([far, buffer])
+    agent.critic.fit()
+    assert not agent.critic.ready  # one state short
+    agent.critic.buffer = np.concatenate([agent.critic.buffer, buffer[:1]])
+    agent.critic.fit()
+    assert agent.critic.ready
+
+
+def test_a_fitted_critic_saves_and_loads_with_the_agent():
+    config = default_config("acrobot", "balance", critic="value_gradient")
+    agent = Agent(config, 5.0)
+    agent.critic.buffer, *_ = _linear_system(np.random.default_rng(3), 5.0, 300)
+    agent.critic.fit()
+    loaded = Agent.from_state_arrays(agent.state_arrays())
+    x = agent.critic.buffer[:20, :4]
+    u = np.linspace(-5, 5, 20)
+    np.testing.assert_array_equal(loaded.critic.q(x, u), agent.critic.q(x, u))
+    np.testing.assert_array_equal(loaded.critic.value(x), agent.critic.value(x))
+    assert not Agent.from_state_arrays(Agent(config, 5.0).state_arrays()).critic.ready
+
+
+def test_value_gradient_is_for_the_acrobot_and_learns_between_episodes_only():
+    with pytest.raises(ValueError, match="acrobot only"):
+        default_config("pendulum", "swingup", critic="value_gradient")
+    with pytest.raises(ValueError, match="online_critic=false"):
+        with_overrides(default_config("acrobot", "balance", critic="best"),
+                       {"value_gradient": "true"})
+    config = default_config("acrobot", "balance", critic="value_gradient")
+    with pytest.raises(ValueError, match="value_gradient_min_states"):
+        with_overrides(config, {"value_gradient_min_states": "0"})
