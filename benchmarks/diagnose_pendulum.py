@@ -170,8 +170,9 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str,
         raise ValueError("--follow lqr and --extra-starts need --task acrobot/balance")
     if extra_starts < 0:
         raise ValueError(f"--extra-starts must be >= 0; got {extra_starts}")
-    cfg = config_lib.with_overrides(config_lib.default_config(domain, task_name),
-                                    {"online_critic": "false", **overrides})
+    cfg = config_lib.with_overrides(  # the NGnet learner's config, whose critic is replaced
+        config_lib.default_config(domain, task_name, critic="best"),
+        {"online_critic": "false", **overrides})
     if extra_starts and not cfg.actor_replay:
         raise ValueError("--extra-starts needs actor_replay > 0 (the actor's fit states)")
     rng = np.random.default_rng(seed)

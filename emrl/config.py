@@ -67,7 +67,8 @@ class AgentConfig:
     # norm) of the upright; chosen on the buffers of acrobot seeds 0-2 [here]
     value_gradient_min_states: int = 50  # no fit (Q = 0, the actor not fitted) below this
     # many such states; 100 had given median 25.5 against 11.5 on acrobot tuning seeds 20-27
-    # (benchmarks/acrobot_dhp_learner.py --min-near); below ~50 DHP diverged [here]
+    # (the prototype, benchmarks/acrobot_dhp_learner.py --min-near, commit e69e775); below
+    # ~50 DHP diverged [here]
     value_gradient_rounds: int = 100  # DHP value-iteration rounds of each fit [here]
     value_gradient_angle: float = 0.25  # rad: the affine model's transitions, every angle
     # within this [here]
