@@ -15,6 +15,7 @@ Three forms, chosen by `AgentConfig.advantage_critic` and `AgentConfig.advantage
   an NGnet than the advantage, whose slope in u is a small difference of values; the slope of
   this Q in u is V's gradient along the learned dynamics (Doya 2000, "Reinforcement learning
   in continuous time and space", whose value-gradient policy uses a learned NGnet model too).
+A fourth form, without NGnets, is the acrobot's: emrl/value_gradient.py, a subclass.
 """
 
 from __future__ import annotations
