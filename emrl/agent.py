@@ -59,7 +59,7 @@ class Agent:
         return self.actor.deterministic(states)[:, None]
 
     def value(self, states: np.ndarray) -> np.ndarray:
-        """The critic's value of states (T,): its V net, or Q(x, Omega(x)) for a Q critic."""
+        """The critic's value of states (T,): its own V, or Q(x, Omega(x)) for a Q critic."""
         if self.critic.has_value:
             return self.critic.value(states)
         return self.critic.q(states, self.actor.deterministic(states))

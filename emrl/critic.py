@@ -347,7 +347,7 @@ class Critic:
 
 
 def joined_steps(episodes: list[dict[str, np.ndarray]],
-                  config: AgentConfig) -> dict[str, np.ndarray]:
+                 config: AgentConfig) -> dict[str, np.ndarray]:
     """An episode's trajectories (one per start) as transitions, joined: at decision steps
     states, actions, rewards, discounts, next_states and `cut` (True at the last step of a
     trajectory that another follows: a lambda-return stops there); at control steps the same

@@ -68,6 +68,17 @@ def test_representative_is_the_median_seed(tmp_path):
     assert reproduce.representative(jobs, runs).seed == 3  # ranks 2, 3, [5], 9, never
 
 
+def test_the_default_critic_is_each_tasks_and_a_combination_named_twice_runs_once():
+    tasks = [("pendulum", "swingup"), ("acrobot", "balance")]
+    jobs = reproduce.make_jobs(tasks, ["softmax"], ["default"], [0], 3)
+    assert [(job.domain, job.critic) for job in jobs] == [("pendulum", "best"),
+                                                         ("acrobot", "value_gradient")]
+    assert jobs[1].config().value_gradient and not jobs[0].config().value_gradient
+    again = reproduce.make_jobs(tasks[1:], ["softmax"], ["default", "value_gradient"],
+                                range(2), 3)
+    assert [job.seed for job in again] == [0, 1]
+
+
 def test_make_jobs_grid_and_validation():
     jobs = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], range(2), 3,
                                fixed={"hold": "5"}, grid={"temperature": ["0.3", "0.6"]})

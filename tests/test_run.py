@@ -131,6 +131,10 @@ def run_config():
     (["train", "pendulum", "swingup", "--out", "x", "--episodes", "-3"], "at least 1"),
     (["train", "pendulum", "swingup", "--out", "x", "--bogus"], "unrecognized arguments"),
     (["train", "pendulum", "balance", "--out", "x"], "valid: pendulum swingup"),
+    (["train", "pendulum", "swingup", "--out", "x", "--critic", "value_gradient"],
+     "for the acrobot only"),
+    (["train", "acrobot", "balance", "--out", "x", "--critic", "best", "--set",
+      "value_gradient=true"], "use --critic value_gradient"),
     (["train", "pendulum", "swingup", "--out", "/proc/nope/x"], "/proc/nope"),
     (["evaluate", "nowhere"], "no such file"),
 ])
