@@ -118,13 +118,21 @@ class GradientActor(_NGnetActor):
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
               critic: Critic, rng: np.random.Generator) -> dict[str, float]:
-        """On-line EM toward the Q-ascent targets at the saved states."""
+        """The NGnet toward the Q-ascent targets at the saved states: one shuffled pass of
+        on-line EM, or with `actor_update` "batch" `actor_iterations` of batch EM from the
+        current units (anchored and with memory as the soft-max actor's batch fit)."""
+        cfg = self.config
         current = self.deterministic(states)
-        targets = current + self.config.gradient_step * critic.action_gradient(states, current)
-        targets = np.clip(targets, -self.torque_limit, self.torque_limit)
-        order = rng.permutation(targets.size)
-        self.net.partial_fit(self._inputs(states)[order], targets[order, None],
-                             batch_size=self.config.actor_batch)
+        targets = current + cfg.gradient_step * critic.action_gradient(states, current)
+        targets = np.clip(targets, -self.torque_limit, self.torque_limit)[:, None]
+        inputs = self._inputs(states)
+        if cfg.actor_update == "batch":
+            self.net.produce(inputs, targets)
+            self.net.fit(inputs, targets, n_iter=cfg.actor_iterations, tol=0.0,
+                         anchor=cfg.actor_anchor, memory=cfg.actor_memory)
+            return {"actor_weight_ess": 1.0}
+        order = rng.permutation(targets.shape[0])
+        self.net.partial_fit(inputs[order], targets[order], batch_size=cfg.actor_batch)
         return {"actor_weight_ess": 1.0}
 
 

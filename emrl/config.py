@@ -119,9 +119,11 @@ class AgentConfig:
     actor_update: str = "batch"  # "online": the modified on-line EM (22) [paper]; "batch":
     # `actor_iterations` weighted batch EM iterations over the same samples (the same
     # objective (18)), each unit anchored by `actor_anchor` pseudo-samples of its parameters
-    # before the fit. The on-line pass followed its target with about half its amplitude (its
-    # units remember ~40 episodes of targets); the batch fit follows it, and exploration is
-    # kept by actor_net.min_variance. Pendulum episodes to success, median (sum over seeds),
+    # before the fit (the gradient actor: batch EM toward its Q-ascent targets; its default
+    # is "online", `_ONLINE_ACTOR`). The on-line pass followed its target with about half
+    # its amplitude (its units remember ~40 episodes of targets); the batch fit follows it,
+    # and exploration is kept by actor_net.min_variance. Pendulum episodes to success, median
+    # (sum over seeds),
     # all 8/8 solved in 40 (emrl reproduce --seeds 8 --first-seed 20 / 0 --set ...):
     # seeds 20-27: online 16.5 (144); batch, min_variance 1.0: 10.5 (89); 0.3: 12.5 (117);
     # 3.0: 12 (99); actor_anchor 10 (min_variance 0.3): 15 (149); 0.5 (1.0): 12.5 (117).

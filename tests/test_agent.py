@@ -205,6 +205,22 @@ def test_gradient_actor_moves_toward_higher_q():
     assert actor.deterministic(states).mean() > before + 0.1
 
 
+def test_gradient_actors_batch_update_fits_its_q_ascent_targets():
+    config = dataclasses.replace(plain(default_config("pendulum", "swingup", actor="gradient")),
+                                 actor_grid=0, actor_update="batch", actor_iterations=20,
+                                 actor_anchor=0.0, actor_memory=0.0)
+    rng = np.random.default_rng(4)
+    critic = trained_critic(config, rng)
+    actor = GradientActor(config, 5.0)
+    states = rng.uniform(-1, 1, (200, 2)) * np.array([3.0, 6.0])
+    before = actor.deterministic(states)
+    targets = np.clip(before + config.gradient_step * critic.action_gradient(states, before),
+                      -5.0, 5.0)
+    actor.learn(states, np.zeros(200), np.zeros(200), critic, rng)
+    after = actor.deterministic(states)
+    assert np.abs(after - targets).mean() < 0.02 * np.abs(targets - before).mean()  # on-line: 0.05
+
+
 def test_config_overrides_and_validation():
     config = default_config("pendulum", "swingup")
     changed = with_overrides(config, {"temperature": "0.3", "critic_net.ridge": "0.05",
