@@ -123,8 +123,8 @@ class AgentConfig:
     # is "online", `_ONLINE_ACTOR`). The on-line pass followed its target with about half
     # its amplitude (its units remember ~40 episodes of targets); the batch fit follows it,
     # and exploration is kept by actor_net.min_variance. Pendulum episodes to success, median
-    # (sum over seeds),
-    # all 8/8 solved in 40 (emrl reproduce --seeds 8 --first-seed 20 / 0 --set ...):
+    # (sum over seeds), all 8/8 solved in 40 (emrl reproduce --seeds 8 --first-seed 20 / 0
+    # --set ...):
     # seeds 20-27: online 16.5 (144); batch, min_variance 1.0: 10.5 (89); 0.3: 12.5 (117);
     # 3.0: 12 (99); actor_anchor 10 (min_variance 0.3): 15 (149); 0.5 (1.0): 12.5 (117).
     # Seeds 0-7: online 12.5 (130); batch 1.0: 10 (89); 0.3: 9.5 (80). Measured before
