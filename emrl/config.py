@@ -303,7 +303,9 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
     """The value-gradient critic with the learner it was measured with (docs/findings.md,
     "The acrobot learned"): restarts after a fall at 0.5 rad, a fine quadrature grid (41)
     and an actor fit that follows each episode's target (no memory or anchor, 10 batch
-    iterations, ridge 1e-6), its angles as they are (not periodic). Acrobot only."""
+    iterations, ridge 1e-6), its angles as they are (not periodic). The gradient actor gets
+    the same batch fit toward its own targets (on-line: 0 / 4 tuning seeds 20-23 solved,
+    batch: 1 / 4; docs/findings.md). Acrobot only."""
     if config.domain != "acrobot":
         raise ValueError("critic value_gradient is for the acrobot only (its V is a quadratic "
                          "about the upright)")
@@ -312,8 +314,8 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
                                online_critic=False, advantage_critic=False,
                                advantage_model=False, replay_sweeps=0, value_replay=0,
                                fall_angle=0.5, restarts=True, periodic_inputs=False,
-                               quadrature_points=41, actor_memory=0.0, actor_anchor=0.0,
-                               actor_iterations=10, actor_net=actor_net)
+                               quadrature_points=41, actor_update="batch", actor_memory=0.0,
+                               actor_anchor=0.0, actor_iterations=10, actor_net=actor_net)
 
 
 _TASK_DEFAULTS = {
