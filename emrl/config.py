@@ -60,7 +60,7 @@ class AgentConfig:
     # nothing balanced either way (docs/findings.md) [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
     value_gradient: bool = False  # the critic is emrl/value_gradient.py's, no NGnets: an
-    # affine model of the held action and a quadratic V learned by DHP, about the upright;
+    # affine model of the held action and a linear dV/dx learned by DHP, about the upright;
     # between episodes only. On the acrobot the NGnet critics never gave a target the actor
     # could balance with; this one does (docs/findings.md, "The acrobot learned") [here]
     value_gradient_near: float = 0.1  # its DHP states: the buffer's within this (scaled
@@ -197,7 +197,7 @@ class AgentConfig:
         if self.value_gradient and (self.online_critic or not self.actor_replay
                                     or self.domain != "acrobot"):
             raise ValueError("value_gradient needs online_critic=false and actor_replay > 0 "
-                             "and is for the acrobot (its V is a quadratic about the upright); "
+                             "and is for the acrobot (its V is fitted about the upright); "
                              "use --critic value_gradient")
         if self.restarts and not self.fall_angle:
             raise ValueError("restarts needs fall_angle > 0 (a fall is what starts the next)")
@@ -307,7 +307,7 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
     the same batch fit toward its own targets (on-line: 0 / 4 tuning seeds 20-23 solved,
     batch: 1 / 4; docs/findings.md). Acrobot only."""
     if config.domain != "acrobot":
-        raise ValueError("critic value_gradient is for the acrobot only (its V is a quadratic "
+        raise ValueError("critic value_gradient is for the acrobot only (its V is fitted "
                          "about the upright)")
     actor_net = dataclasses.replace(config.actor_net, ridge=1e-6)
     return dataclasses.replace(config, critic="value_gradient", value_gradient=True,
