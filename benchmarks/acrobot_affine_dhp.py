@@ -23,11 +23,11 @@ import numpy as np
 import suite
 from emrl import evaluation
 from emrl.critic import quadrature_grid, softmax_policy
+from emrl.value_gradient import near_upright
 from suite.controllers import AcrobotLQR
 
 from acrobot_critic import compared_states, load_acrobot_agents, rmse  # the scripts beside this one
-from acrobot_value_forms import (affine_model, central_slopes, dual_heuristic, line_integral,
-                                 near_upright)
+from acrobot_value_forms import affine_model, central_slopes, dual_heuristic, line_integral
 from diagnose_acrobot import balanced, held, held_outcomes
 
 

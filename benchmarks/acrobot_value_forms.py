@@ -43,6 +43,7 @@ import suite
 from emrl import evaluation, run
 from emrl.config import default_config, parse_overrides, with_overrides
 from emrl.critic import fallen, quadrature_grid, softmax_policy
+from emrl.value_gradient import near_upright
 from suite import rollout
 from suite.controllers import AcrobotLQR
 
@@ -258,11 +259,6 @@ def central_slopes(outcome, scale: np.ndarray, policy=None):
             state_slope[:, k] = (up_state - down_state) / (2 * step[k])
         return reward_slope, state_slope
     return slopes
-
-
-def near_upright(states: np.ndarray, scale: np.ndarray, radius: float) -> np.ndarray:
-    """The states (N, S) within `radius` of the upright, |x / state_scale| <= radius."""
-    return states[np.linalg.norm(states / scale, axis=1) <= radius]
 
 
 def affine_model(buffer: np.ndarray, scale: np.ndarray, torque_limit: float):

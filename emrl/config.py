@@ -194,10 +194,11 @@ class AgentConfig:
                 self.advantage_model and self.value_replay and not self.value_replay_lambda):
             raise ValueError("value_target softmax or greedy needs advantage_model, value_replay "
                              "> 0 and value_replay_lambda = 0 (its Q is the model's)")
-        if self.value_gradient and (self.online_critic or not self.actor_replay
-                                    or self.domain != "acrobot"):
-            raise ValueError("value_gradient needs online_critic=false and actor_replay > 0 "
-                             "and is for the acrobot (its V is fitted about the upright); "
+        if self.value_gradient and self.domain != "acrobot":
+            raise ValueError("value_gradient is for the acrobot only (its V is fitted about "
+                             "the upright)")
+        if self.value_gradient and (self.online_critic or not self.actor_replay):
+            raise ValueError("value_gradient needs online_critic=false and actor_replay > 0; "
                              "use --critic value_gradient")
         if self.restarts and not self.fall_angle:
             raise ValueError("restarts needs fall_angle > 0 (a fall is what starts the next)")
@@ -305,10 +306,7 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
     and an actor fit that follows each episode's target (no memory or anchor, 10 batch
     iterations, ridge 1e-6), its angles as they are (not periodic). The gradient actor gets
     the same batch fit toward its own targets (on-line: 0 / 4 tuning seeds 20-23 solved,
-    batch: 1 / 4; docs/findings.md). Acrobot only."""
-    if config.domain != "acrobot":
-        raise ValueError("critic value_gradient is for the acrobot only (its V is fitted "
-                         "about the upright)")
+    batch: 1 / 4; docs/findings.md). Acrobot only (`AgentConfig` checks)."""
     actor_net = dataclasses.replace(config.actor_net, ridge=1e-6)
     return dataclasses.replace(config, critic="value_gradient", value_gradient=True,
                                online_critic=False, advantage_critic=False,

@@ -79,13 +79,9 @@ class LinearField:
         return np.where(fallen(states, self.config)[:, None], 0.0, field)
 
     @classmethod
-    def fit(cls, config: AgentConfig, states: np.ndarray, gradients: np.ndarray,
-            solve: np.ndarray | None = None) -> LinearField:
-        """Least squares of the field on `gradients` (N, S) at `states`; `solve`, the
-        pseudo-inverse of the design [1, w] there, when it is at hand."""
-        if solve is None:
-            solve = np.linalg.pinv(cls.design(states, config))
-        return cls(config, solve @ gradients)
+    def fit(cls, config: AgentConfig, states: np.ndarray, gradients: np.ndarray) -> LinearField:
+        """Least squares of the field on `gradients` (N, S) at `states`."""
+        return cls(config, np.linalg.pinv(cls.design(states, config)) @ gradients)
 
     @staticmethod
     def design(states: np.ndarray, config: AgentConfig) -> np.ndarray:
@@ -199,21 +195,10 @@ class ValueGradientCritic(Critic):
         states = np.atleast_2d(states)
         if not self.ready:
             return np.zeros(states.shape[0])
-        return self._lookahead(self.model, self.field, states, actions, level=True)
-
-    def _lookahead(self, model: AffineModel, field: LinearField, states: np.ndarray,
-                   actions: np.ndarray, level: bool) -> np.ndarray:
-        """Q as in `q`; without `level`, V(x^'(x, 0)) left out (a constant per state, which the
-        soft-max (14) does not see)."""
         actions = np.reshape(actions, -1)
-        rewards, _ = model.outcome(states, actions)
-        _, start = model.outcome(states, np.zeros_like(actions))
-        value = field.along_line(start, np.broadcast_to(model.action_direction, start.shape),
-                                 actions)
-        if level:
-            value = value + field.along_line(np.zeros_like(start), start,
-                                             np.ones(start.shape[0]))
-        return rewards + self.config.gamma ** self.config.hold * value
+        rewards, start = _rewards_and_starts(self.model, states, actions)
+        return rewards + self.config.gamma ** self.config.hold * (
+            _rise(self.model, self.field, start, actions) + self.value(start))
 
     def step(self, state, action, reward: float, discount: float, next_state,
              omega: Policy) -> None:
@@ -230,9 +215,8 @@ class ValueGradientCritic(Critic):
         """Refits the model and the field on the buffer's transitions (x, u, R, gamma^k, x');
         keeps the last fit while too few states are near the upright."""
         cfg = self.config
-        states = self.buffer[:, :self.state_scale.size]
-        near = states[np.linalg.norm(states / self.state_scale, axis=1)
-                      <= cfg.value_gradient_near]
+        near = near_upright(self.buffer[:, :self.state_scale.size], self.state_scale,
+                            cfg.value_gradient_near)
         if near.shape[0] < cfg.value_gradient_min_states:
             return
         model = AffineModel.fit(self.buffer, self.state_scale, self.torque_limit,
@@ -245,15 +229,19 @@ class ValueGradientCritic(Critic):
         cfg = self.config
         discount = cfg.gamma ** cfg.hold
         grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
-        on_grid = np.repeat(states, grid.size, axis=0), np.tile(grid, states.shape[0])
+        grid_actions = np.tile(grid, states.shape[0])  # the model's, fixed: outcomes once
+        rewards, start = _rewards_and_starts(model, np.repeat(states, grid.size, axis=0),
+                                             grid_actions)
         solve = np.linalg.pinv(LinearField.design(states, cfg))
         field = LinearField(cfg, np.zeros((states.shape[1] + 1, states.shape[1])))
         for _ in range(cfg.value_gradient_rounds):
-            q = self._lookahead(model, field, *on_grid, level=False).reshape(-1, grid.size)
+            # Q on the grid but for V(x^'(x, 0)), a constant per state the soft-max ignores
+            q = (rewards + discount * _rise(model, field, start, grid_actions)).reshape(
+                -1, grid.size)
             actions = softmax_policy(q, cfg.temperature) @ grid  # u of (14), held
             _, after = model.outcome(states, actions)
-            field = LinearField.fit(cfg, states, model.reward_slope(states, actions)  # DHP
-                                    + discount * field(after) @ model.state_slope.T, solve)
+            field = LinearField(cfg, solve @ (model.reward_slope(states, actions)  # DHP
+                                              + discount * field(after) @ model.state_slope.T))
         return field
 
     # ----------------------------------------------------------------- files
@@ -282,3 +270,23 @@ class ValueGradientCritic(Critic):
                            part["reward_hessian"])
         self.model = AffineModel(part["change"], reward)
         self.field = LinearField(self.config, part["field"])
+
+
+def near_upright(states: np.ndarray, scale: np.ndarray, radius: float) -> np.ndarray:
+    """The states (N, S) within `radius` of the upright, |x / state_scale| <= radius."""
+    return states[np.linalg.norm(states / scale, axis=1) <= radius]
+
+
+def _rewards_and_starts(model: AffineModel, states: np.ndarray,
+                        actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The model's R^(x, u) (N,) and x^'(x, 0) (N, S), where its line of outcomes starts."""
+    rewards, _ = model.outcome(states, actions)
+    _, start = model.outcome(states, np.zeros_like(actions))
+    return rewards, start
+
+
+def _rise(model: AffineModel, field: LinearField, start: np.ndarray,
+          actions: np.ndarray) -> np.ndarray:
+    """V(x^'(x, u)) - V(x^'(x, 0)) along the model's line of outcomes, (N,)."""
+    return field.along_line(start, np.broadcast_to(model.action_direction, start.shape),
+                            actions)
