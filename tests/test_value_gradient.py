@@ -12,11 +12,6 @@ from emrl.value_gradient import AffineModel, LinearField, Quadratic, ValueGradie
 SCALE = np.array([0.3, 0.6, 2.0, 4.0])
 
 
-def _random_quadratic(rng, size):
-    root = rng.normal(size=(size, size))
-    return rng.normal(), rng.normal(size=size), root + root.T
-
-
 def test_a_quadratic_fitted_to_values_is_recovered_and_its_gradient_is_its_derivative():
     rng = np.random.default_rng(0)
     root = rng.normal(size=(4, 4))
