@@ -95,6 +95,18 @@ class AgentConfig:
     # softmax --no-figures --set model_samples=6000): 13.5 (114), 1.00 / 13 (112), 0.99
     # against 13 (122), 0.99 / 13 (112), 0.98 [here]
     model_batch: int = 20  # samples per M-step of those passes (50: 2/4 seeds solved) [here]
+    model_iterations: int = 5  # > 0: between episodes the model is fitted by this many
+    # batch EM iterations over the whole buffer, from its current units (units produced
+    # first for the episode's transitions), instead of model_sweeps / model_samples on-line
+    # passes; 0: those passes (the default until 2026-12-17). The model is a fixed map with
+    # fixed targets: batch EM fits it to all its data at once. Critic benchmark (README), 16
+    # seeds, the same episodes, episode 5 correlation / resolved slope sign: 2, 5, 10
+    # iterations 0.91 / 0.92 each, against 0.89 / 0.89. Pendulum, median episodes to success
+    # (sum), solved, mean success over the last 10 of 40 (emrl reproduce --seeds 8
+    # --first-seed 20 --tasks pendulum/swingup --actors softmax --no-figures --set
+    # model_iterations=5), against 0 side by side: seeds 20-27: 14 (114), 8/8, 1.00 against
+    # 15 (144), 7/8, 0.90; 0-7: 12.5 (102), 8/8, 0.90 against 15 (141), 8/8, 0.93; 40-47:
+    # 12 (97), 8/8, 0.99 against 16.5 (139), 8/8, 0.87 [here]
     model_step: bool = False  # the model learns one 0.01 s control step, (x, u) -> (x' - x,
     # r), from the episodes' every step (hold times the data of a held-action model, and a
     # nearly linear map), and Q composes it `hold` times with u held; it learns only between
@@ -188,6 +200,9 @@ class AgentConfig:
             raise ValueError("advantage_model needs advantage_critic (it replaces the A net)")
         if self.model_step and not self.advantage_model:
             raise ValueError("model_step needs advantage_model (it is the model's form)")
+        if self.model_iterations and self.model_step:
+            raise ValueError("model_step needs model_iterations=0 (the batch fit is the "
+                             "held-action model's)")
         if self.model_step and not self.model_samples:
             raise ValueError("model_step needs model_samples > 0 (its samples an episode)")
         if self.value_target != "behaviour" and not (
@@ -219,6 +234,8 @@ class AgentConfig:
             "model_sweeps": isinstance(self.model_sweeps, int) and self.model_sweeps >= 0,
             "model_samples": isinstance(self.model_samples, int) and self.model_samples >= 0,
             "model_batch": isinstance(self.model_batch, int) and self.model_batch >= 1,
+            "model_iterations": isinstance(self.model_iterations, int)
+            and self.model_iterations >= 0,
             "model_depth": isinstance(self.model_depth, int) and self.model_depth >= 1,
             "advantage_buffer": isinstance(self.advantage_buffer, int)
             and self.advantage_buffer >= 1,
@@ -283,7 +300,7 @@ class AgentConfig:
 # Options whose default is not the behaviour from before they existed: a config written then
 # (a run folder's config.json, an agent.npz) lacks the key and ran with this value.
 _BEFORE_OPTION = {"actor_update": "online", "value_replay": 0, "actor_memory": 0.0,
-                  "model_samples": 0}
+                  "model_samples": 0, "model_iterations": 0}
 # The actor fit of the faithful critic and the gradient actor: the on-line EM, no exploration
 # floor, as before the batch fit (the gradient actor's net is deterministic).
 _ONLINE_ACTOR = dict(actor_update="online",

@@ -217,8 +217,10 @@ class Critic:
         of the episode (lambda per step = trace_lambda^(1/hold)); A over a buffer of the last
         `advantage_buffer` decision transitions of all episodes, toward the one-step
         advantage with the current V (valid whichever policy produced the transition).
-        V + model form: V as in the V + A form; the model makes `model_sweeps` passes over
-        the buffer, or as many as cover `model_samples` samples if that is more, in
+        V + model form: V as in the V + A form; the model is fitted by `model_iterations`
+        batch EM iterations over the buffer, after units are produced for the episode's
+        transitions; with `model_iterations=0` it makes `model_sweeps` on-line passes over
+        the buffer instead, or as many as cover `model_samples` samples if that is more, in
         mini-batches of `model_batch` (with `model_step`: `model_samples` samples of the step
         buffer, in shuffled passes). Both V forms: then `value_replay` passes of V over
         the buffer's transitions toward R + gamma^k V(x'), or toward lambda-returns with
@@ -248,6 +250,11 @@ class Critic:
         inputs = self._inputs(b_states, b_actions)
         model_inputs, outcomes, model_passes = self._model_data(steps, inputs, b_states, b_next,
                                                                 b_rewards)
+        if self.model_net is not None and cfg.model_iterations:  # batch EM (3)-(5), buffer
+            new = max(outcomes.shape[0] - steps["rewards"].size, 0)  # the episode's rows
+            self.model_net.produce(model_inputs[new:], outcomes[new:])
+            self.model_net.fit(model_inputs, outcomes, n_iter=cfg.model_iterations)
+            model_passes = 0
         for sweep in range(max(cfg.replay_sweeps, model_passes)):
             if sweep < cfg.replay_sweeps:
                 targets = lambda_returns(steps["fine_rewards"],

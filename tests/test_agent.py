@@ -12,6 +12,7 @@ from emrl.actor import GradientActor, SoftmaxActor
 from emrl.config import AgentConfig, default_config, with_overrides
 from emrl.critic import Critic, lambda_returns
 from emrl.features import StateFeatures
+from emrl.ngnet import NGnet
 from suite import rollout
 from suite.common import wrap_angle
 
@@ -446,6 +447,7 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
 
     config = dataclasses.replace(default_config("pendulum", "swingup"), actor_replay=100,
                                  actor_batch=45, model_sweeps=2, model_samples=0,
+                                 model_iterations=0,
                                  model_batch=30, replay_sweeps=1, quadrature_points=5)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
     agent = Agent(config, 5.0)
@@ -481,8 +483,8 @@ def test_model_samples_sets_the_model_passes_while_the_buffer_is_small():
     from emrl.agent import Agent
 
     config = dataclasses.replace(default_config("pendulum", "swingup"), model_sweeps=1,
-                                 model_samples=300, replay_sweeps=1, value_replay=0,
-                                 actor_replay=50, quadrature_points=3)
+                                 model_iterations=0, model_samples=300, replay_sweeps=1,
+                                 value_replay=0, actor_replay=50, quadrature_points=3)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(1)})
     agent = Agent(config, 5.0)
     rng = np.random.default_rng(1)
@@ -498,6 +500,36 @@ def test_model_samples_sets_the_model_passes_while_the_buffer_is_small():
     assert passes == [5, 3, 2, 2]
     with pytest.raises(ValueError, match="model_samples"):
         dataclasses.replace(config, model_samples=-1)
+
+
+def test_model_iterations_fit_the_model_by_batch_em_over_the_whole_buffer():
+    from emrl.agent import Agent
+
+    config = dataclasses.replace(default_config("pendulum", "swingup"), model_iterations=4,
+                                 replay_sweeps=1, value_replay=0, actor_replay=50,
+                                 quadrature_points=3)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(2)})
+    agent = Agent(config, 5.0)
+    rng = np.random.default_rng(2)
+    agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
+    episode = run.run_episode(env, agent, rng)
+    model = agent.critic.model_net
+    expected = NGnet.from_state_dict(model.state_dict())
+    calls = []
+    spy(model, calls)
+    agent.learn_episode([episode], rng)
+    (inputs, outcomes, weights), = calls  # one fit, no on-line passes
+    buffer = agent.critic.buffer
+    np.testing.assert_array_equal(inputs, agent.critic._inputs(buffer[:, :2], buffer[:, 2]))
+    np.testing.assert_array_equal(weights, 1.0)
+    expected.produce(inputs[70:], outcomes[70:])  # units for the episode's transitions
+    expected.fit(inputs, outcomes, n_iter=4)
+    np.testing.assert_allclose(model.statistics()["xx"], expected.statistics()["xx"])
+    np.testing.assert_allclose(model.regressors, expected.regressors)
+    with pytest.raises(ValueError, match="model_step needs model_iterations=0"):
+        dataclasses.replace(config, model_step=True)
+    with pytest.raises(ValueError, match="model_iterations"):
+        with_overrides(config, {"model_iterations": "-1"})
 
 
 def test_actor_states_draws_that_many_distinct_buffer_states():
@@ -557,7 +589,7 @@ def test_model_step_learns_each_control_step_and_q_composes_it_hold_times():
     from emrl.agent import Agent
 
     config = dataclasses.replace(default_config("pendulum", "swingup"), model_step=True,
-                                 model_samples=500, fall_angle=2.5)
+                                 model_iterations=0, model_samples=500, fall_angle=2.5)
     critic = Critic(config, 5.0)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(2)})
     rng = np.random.default_rng(2)
@@ -606,7 +638,8 @@ def test_model_step_learns_each_control_step_and_q_composes_it_hold_times():
     restored = Agent.from_state_arrays(agent.state_arrays())
     np.testing.assert_array_equal(restored.critic.step_buffer, buffer)
     with pytest.raises(ValueError, match="model_step needs advantage_model"):
-        dataclasses.replace(config, advantage_model=False, advantage_critic=True)
+        dataclasses.replace(config, advantage_model=False, advantage_critic=True,
+                            model_iterations=0)
     with pytest.raises(ValueError, match="model_step needs model_samples"):
         dataclasses.replace(config, model_samples=0)
 
