@@ -1,9 +1,9 @@
 """The critic against Monte-Carlo Q of a fixed policy, per variant (issue: critic accuracy).
 
-    python benchmarks/critic_accuracy.py [--episodes 10] [--seeds 2] [--variants a,b]
-                                         [--show 1,3,5,10] [--set KEY=VALUE ...] [--decompose]
-                                         [--pairs 40] [--states 40] [--test-seeds 1000,...]
-                                         [--same-episodes]
+    python benchmarks/critic_accuracy.py [--episodes 10] [--seeds 2] [--first-seed 0]
+                                         [--variants a,b] [--show 1,3,5,10] [--set KEY=VALUE ...]
+                                         [--decompose] [--pairs 40] [--states 40]
+                                         [--test-seeds 1000,...] [--same-episodes]
 
 Prints, per variant, after each episode: correlation and RMSE of the critic's Q with
 Monte-Carlo Q at fixed test pairs (x, u), and the fraction of test states where the slope
@@ -37,6 +37,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="the seeds are first-seed, first-seed + 1, ...")
     parser.add_argument("--variants", default=",".join(cb.VARIANTS))
     parser.add_argument("--show", default="1,3,5,10", help="episodes to print")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -71,7 +73,8 @@ def main() -> None:
         parser.error(f"--decompose needs V + model variants; not: {', '.join(without_model)}")
     print(f"behaviour: reference controller + N(0, {cb.BEHAVIOUR_NOISE}^2) noise; "
           f"{cb.MC_ROLLOUTS} Monte-Carlo rollouts per value; {args.pairs} test pairs and "
-          f"{args.states} states per test seed ({args.test_seeds}); mean over {args.seeds} seeds")
+          f"{args.states} states per test seed ({args.test_seeds}); mean over {args.seeds} seeds "
+          f"from {args.first_seed}")
     decomposed = ("sign_true_model", "sign_mc_value", "sign_true_both")
     print(f"{'variant':<26} {'ep':>3} {'corr':>6} {'rmse':>6} {'sign':>6} {'resolved':>8} "
           f"{'|dQ/du| ratio':>13}"
@@ -85,7 +88,7 @@ def main() -> None:
                                     tests=tests_by_hold[config.hold],
                                     decompose=tuple(show) if args.decompose else (),
                                     same_episodes=args.same_episodes)
-                for seed in range(args.seeds)]
+                for seed in range(args.first_seed, args.first_seed + args.seeds)]
         for episode in show:
             mean = {key: np.mean([run[episode - 1][key] for run in runs])
                     for key in runs[0][episode - 1]}

@@ -76,8 +76,9 @@ class AgentConfig:
     advantage_buffer: int = 2000  # decision transitions the advantage net replays [here]
     advantage_model: bool = True  # V + model form: Q = R^ + gamma^k V(x^'), see critic.py;
     # slope sign at resolved states 0.9-0.98 against 0.6-0.8 for the A net [here]
-    model_sweeps: int = 3  # passes of the V + model form's model over the buffer; 1 is
-    # 3x cheaper but slower to learn (seeds 0-7: median 17.5 against 13, 7/8 both) [here]
+    model_sweeps: int = 3  # with model_iterations=0: on-line passes of the V + model
+    # form's model over the buffer; 1 is 3x cheaper but slower to learn (seeds 0-7: median
+    # 17.5 against 13, 7/8 both) [here]
     model_depth: int = 1  # holds of the V + model form's lookahead in Q: u, then the actor
     # for model_depth - 1 more holds on the model, then V (model-based value expansion,
     # Feinberg et al. 2018): the outcomes of different u spread further apart before V's
