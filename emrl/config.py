@@ -96,18 +96,18 @@ class AgentConfig:
     # softmax --no-figures --set model_samples=6000): 13.5 (114), 1.00 / 13 (112), 0.99
     # against 13 (122), 0.99 / 13 (112), 0.98 [here]
     model_batch: int = 20  # samples per M-step of those passes (50: 2/4 seeds solved) [here]
-    model_iterations: int = 5  # > 0: between episodes the model is fitted by this many
+    model_iterations: int = 0  # > 0: between episodes the model is fitted by this many
     # batch EM iterations over the whole buffer, from its current units (units produced
     # first for the episode's transitions), instead of model_sweeps / model_samples on-line
-    # passes; 0: those passes (the default until 2026-12-17). The model is a fixed map with
-    # fixed targets: batch EM fits it to all its data at once. Critic benchmark (README), 16
-    # seeds, the same episodes, episode 5 correlation / resolved slope sign: 2, 5, 10
-    # iterations 0.91 / 0.92 each, against 0.89 / 0.89. Pendulum, median episodes to success
-    # (sum), solved, mean success over the last 10 of 40 (emrl reproduce --seeds 8
-    # --first-seed 20 --tasks pendulum/swingup --actors softmax --no-figures --set
-    # model_iterations=5), against 0 side by side: seeds 20-27: 14 (114), 8/8, 1.00 against
-    # 15 (144), 7/8, 0.90; 0-7: 12.5 (102), 8/8, 0.90 against 15 (141), 8/8, 0.93; 40-47:
-    # 12 (97), 8/8, 0.99 against 16.5 (139), 8/8, 0.87 [here]
+    # passes. Tried 2026-12-17, not the default: critic benchmark (README), 16 seeds, the
+    # same episodes, episode 5 correlation / resolved sign 0.91 / 0.92 (seeds 0-15) and 0.94
+    # / 0.93 (16-31) against 0.89 / 0.89 and 0.91 / 0.88; pendulum tuning seeds 20-27, 0-7,
+    # 40-47 (emrl reproduce --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors
+    # softmax --no-figures --set model_iterations=5) median 14, 12.5, 12 against 15, 15,
+    # 16.5; but batch EM collapses the model's units onto single transitions (median count
+    # 1, all 300 units spent by episode 40 in every run, against ~180 units holding ~300
+    # samples each), and on held-out seeds 30-39 two of ten policies lost every start for
+    # their last 10+ episodes (docs/findings.md) [here]
     model_step: bool = False  # the model learns one 0.01 s control step, (x, u) -> (x' - x,
     # r), from the episodes' every step (hold times the data of a held-action model, and a
     # nearly linear map), and Q composes it `hold` times with u held; it learns only between
@@ -301,7 +301,7 @@ class AgentConfig:
 # Options whose default is not the behaviour from before they existed: a config written then
 # (a run folder's config.json, an agent.npz) lacks the key and ran with this value.
 _BEFORE_OPTION = {"actor_update": "online", "value_replay": 0, "actor_memory": 0.0,
-                  "model_samples": 0, "model_iterations": 0}
+                  "model_samples": 0}
 # The actor fit of the faithful critic and the gradient actor: the on-line EM, no exploration
 # floor, as before the batch fit (the gradient actor's net is deterministic).
 _ONLINE_ACTOR = dict(actor_update="online",

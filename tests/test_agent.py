@@ -447,7 +447,6 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
 
     config = dataclasses.replace(default_config("pendulum", "swingup"), actor_replay=100,
                                  actor_batch=45, model_sweeps=2, model_samples=0,
-                                 model_iterations=0,
                                  model_batch=30, replay_sweeps=1, quadrature_points=5)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
     agent = Agent(config, 5.0)
@@ -483,8 +482,8 @@ def test_model_samples_sets_the_model_passes_while_the_buffer_is_small():
     from emrl.agent import Agent
 
     config = dataclasses.replace(default_config("pendulum", "swingup"), model_sweeps=1,
-                                 model_iterations=0, model_samples=300, replay_sweeps=1,
-                                 value_replay=0, actor_replay=50, quadrature_points=3)
+                                 model_samples=300, replay_sweeps=1, value_replay=0,
+                                 actor_replay=50, quadrature_points=3)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(1)})
     agent = Agent(config, 5.0)
     rng = np.random.default_rng(1)
@@ -589,7 +588,7 @@ def test_model_step_learns_each_control_step_and_q_composes_it_hold_times():
     from emrl.agent import Agent
 
     config = dataclasses.replace(default_config("pendulum", "swingup"), model_step=True,
-                                 model_iterations=0, model_samples=500, fall_angle=2.5)
+                                 model_samples=500, fall_angle=2.5)
     critic = Critic(config, 5.0)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(2)})
     rng = np.random.default_rng(2)
@@ -638,8 +637,7 @@ def test_model_step_learns_each_control_step_and_q_composes_it_hold_times():
     restored = Agent.from_state_arrays(agent.state_arrays())
     np.testing.assert_array_equal(restored.critic.step_buffer, buffer)
     with pytest.raises(ValueError, match="model_step needs advantage_model"):
-        dataclasses.replace(config, advantage_model=False, advantage_critic=True,
-                            model_iterations=0)
+        dataclasses.replace(config, advantage_model=False, advantage_critic=True)
     with pytest.raises(ValueError, match="model_step needs model_samples"):
         dataclasses.replace(config, model_samples=0)
 
