@@ -108,6 +108,9 @@ class AgentConfig:
     # 1, all 300 units spent by episode 40 in every run, against ~180 units holding ~300
     # samples each), and on held-out seeds 30-39 two of ten policies lost every start for
     # their last 10+ episodes (docs/findings.md) [here]
+    model_width_prior: float = 0.0  # with model_iterations: pseudo-samples of a new unit's
+    # shape (covariance diag(model_net.init_width^2)) at each unit's mean in every batch fit,
+    # against the collapse above [here]
     model_step: bool = False  # the model learns one 0.01 s control step, (x, u) -> (x' - x,
     # r), from the episodes' every step (hold times the data of a held-action model, and a
     # nearly linear map), and Q composes it `hold` times with u held; it learns only between
@@ -204,6 +207,9 @@ class AgentConfig:
         if self.model_iterations and self.model_step:
             raise ValueError("model_step needs model_iterations=0 (the batch fit is the "
                              "held-action model's)")
+        if self.model_width_prior and not self.model_iterations:
+            raise ValueError("model_width_prior needs model_iterations > 0 (it is the batch "
+                             "fit's prior)")
         if self.model_step and not self.model_samples:
             raise ValueError("model_step needs model_samples > 0 (its samples an episode)")
         if self.value_target != "behaviour" and not (
@@ -237,6 +243,7 @@ class AgentConfig:
             "model_batch": isinstance(self.model_batch, int) and self.model_batch >= 1,
             "model_iterations": isinstance(self.model_iterations, int)
             and self.model_iterations >= 0,
+            "model_width_prior": self.model_width_prior >= 0,
             "model_depth": isinstance(self.model_depth, int) and self.model_depth >= 1,
             "advantage_buffer": isinstance(self.advantage_buffer, int)
             and self.advantage_buffer >= 1,

@@ -253,7 +253,8 @@ class Critic:
         if self.model_net is not None and cfg.model_iterations:  # batch EM (3)-(5), buffer
             new = max(outcomes.shape[0] - steps["rewards"].size, 0)  # the episode's rows
             self.model_net.produce(model_inputs[new:], outcomes[new:])
-            self.model_net.fit(model_inputs, outcomes, n_iter=cfg.model_iterations)
+            self.model_net.fit(model_inputs, outcomes, n_iter=cfg.model_iterations,
+                               width_prior=cfg.model_width_prior)
             model_passes = 0
         for sweep in range(max(cfg.replay_sweeps, model_passes)):
             if sweep < cfg.replay_sweeps:

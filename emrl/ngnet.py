@@ -379,17 +379,25 @@ class NGnet:
             np.asarray(width, float), (self.input_dim,))
         variance = cfg.init_variance if variance is None else float(variance)
         samples = cfg.prior_samples if samples is None else float(samples)
-        xt = np.append(mean, 1.0)
-        second = np.outer(xt, xt)
-        second[:-1, :-1] += np.diag(width**2)
         regressor = np.zeros((self.output_dim, self._k))
         regressor[:, -1] = output
-        yx = regressor @ second
-        yy = np.einsum("dk,dk->", regressor, yx) + self.output_dim * variance
-        row = samples * np.concatenate([second.ravel(), yx.ravel(), [yy]])
+        row = samples * self._shape_stats(mean[None], regressor[None], width,
+                                          np.array([variance]))
         self._stats = np.vstack([self._stats, row])
         self._usage = np.append(self._usage, samples * self.eta)  # as many samples in (7a)
         self._m_step()
+
+    def _shape_stats(self, means: np.ndarray, regressors: np.ndarray, width: np.ndarray,
+                     variances: np.ndarray) -> np.ndarray:
+        """The packed sums of one sample's worth of units at `means` (U, N) with covariance
+        diag(width^2), regressors W~ (U, D, K) and output variances (U,): (U, F)."""
+        xt = self._augment(means)
+        second = xt[:, :, None] * xt[:, None, :]
+        second[:, :-1, :-1] += np.diag(width**2)
+        yx = regressors @ second
+        yy = np.einsum("udk,udk->u", regressors, yx) + self.output_dim * variances
+        return np.concatenate([second.reshape(len(xt), -1), yx.reshape(len(xt), -1),
+                               yy[:, None]], axis=1)
 
     def remove_units(self, keep: np.ndarray) -> None:
         """Keeps only the units where the boolean mask `keep` is true."""
@@ -559,7 +567,7 @@ class NGnet:
 
     # ----------------------------------------------------------------- batch EM
     def fit(self, x, y, n_iter: int = 100, tol: float = 1e-8, weight=1.0,
-            anchor: float = 0.0, memory: float = 0.0) -> NGnet:
+            anchor: float = 0.0, memory: float = 0.0, width_prior: float = 0.0) -> NGnet:
         """Batch EM (3)-(5) from the current units: the reference for the on-line EM.
 
         The weighted means (5) replace the on-line statistics, so `partial_fit` can go on.
@@ -573,6 +581,10 @@ class NGnet:
         fitted again and again, the units average their data with weights memory^age.
         With neither, a unit whose count from the data is negligible keeps its sums from
         before the fit (it has nothing to be fitted to).
+        `width_prior` > 0 adds, to every unit's sums, that many pseudo-samples of a new unit's
+        shape at its mean from before the fit (covariance diag(init_width^2), its regressor
+        and variance): a conjugate prior on the covariance, so that a unit the data reach
+        with a sample or two keeps a width instead of collapsing onto them.
         """
         self._require_units()
         x = self._check_x(x)
@@ -586,7 +598,8 @@ class NGnet:
             posterior = np.exp(log_joint - log_norm)
             return posterior.T @ features, weights @ posterior, float(weights @ log_norm[:, 0])
 
-        return self._batch_em(e_step, float(weights.sum()), n_iter, tol, anchor, memory)
+        return self._batch_em(e_step, float(weights.sum()), n_iter, tol, anchor, memory,
+                              width_prior)
 
     def fit_grid(self, x, grid, weight, n_iter: int = 100, tol: float = 1e-8,
                  anchor: float = 0.0, memory: float = 0.0) -> NGnet:
@@ -656,18 +669,23 @@ class NGnet:
         return np.argpartition(-log_gate, reach - 1, axis=1)[:, :reach]
 
     def _batch_em(self, e_step, weight_sum: float, n_iter: int, tol: float,
-                  anchor: float, memory: float) -> NGnet:
+                  anchor: float, memory: float, width_prior: float = 0.0) -> NGnet:
         """The EM iterations of `fit`: `e_step()` gives the weighted sums (5) of the samples,
         their posteriors' weighted sums and the weighted log likelihood; see `fit` for
-        `anchor` and `memory`."""
-        if anchor < 0:
-            raise ValueError(f"anchor must be >= 0; got {anchor!r}")
+        `anchor`, `memory` and `width_prior`."""
+        for name, value in (("anchor", anchor), ("width_prior", width_prior)):
+            if value < 0:
+                raise ValueError(f"{name} must be >= 0; got {value!r}")
         if not 0 <= memory < 1:
             raise ValueError(f"memory must be in [0, 1); got {memory!r}")
         counts = self.counts
         prior = self._stats * (anchor / counts + memory)[:, None]
-        prior_usage = anchor + memory * counts  # the pseudo-samples' posteriors (1 each)
-        total = weight_sum + anchor * self.n_units + memory * counts.sum()
+        if width_prior:
+            prior = prior + width_prior * self._shape_stats(
+                self._mean, self._regressor, self._init_width, self._variance)
+        pseudo = anchor + width_prior  # pseudo-samples a unit, besides the memory's
+        prior_usage = pseudo + memory * counts  # the pseudo-samples' posteriors (1 each)
+        total = weight_sum + pseudo * self.n_units + memory * counts.sum()
         before = self._stats.copy()
         previous = -np.inf
         for _ in range(n_iter):

@@ -505,8 +505,8 @@ def test_model_iterations_fit_the_model_by_batch_em_over_the_whole_buffer():
     from emrl.agent import Agent
 
     config = dataclasses.replace(default_config("pendulum", "swingup"), model_iterations=4,
-                                 replay_sweeps=1, value_replay=0, actor_replay=50,
-                                 quadrature_points=3)
+                                 model_width_prior=0.5, replay_sweeps=1, value_replay=0,
+                                 actor_replay=50, quadrature_points=3)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(2)})
     agent = Agent(config, 5.0)
     rng = np.random.default_rng(2)
@@ -522,13 +522,16 @@ def test_model_iterations_fit_the_model_by_batch_em_over_the_whole_buffer():
     np.testing.assert_array_equal(inputs, agent.critic._inputs(buffer[:, :2], buffer[:, 2]))
     np.testing.assert_array_equal(weights, 1.0)
     expected.produce(inputs[70:], outcomes[70:])  # units for the episode's transitions
-    expected.fit(inputs, outcomes, n_iter=4)
+    expected.fit(inputs, outcomes, n_iter=4, width_prior=0.5)
     np.testing.assert_allclose(model.statistics()["xx"], expected.statistics()["xx"])
     np.testing.assert_allclose(model.regressors, expected.regressors)
     with pytest.raises(ValueError, match="model_step needs model_iterations=0"):
         dataclasses.replace(config, model_step=True)
-    with pytest.raises(ValueError, match="model_iterations"):
-        with_overrides(config, {"model_iterations": "-1"})
+    with pytest.raises(ValueError, match="model_width_prior needs model_iterations"):
+        dataclasses.replace(config, model_iterations=0)
+    for key in ("model_iterations", "model_width_prior"):
+        with pytest.raises(ValueError, match=key):
+            with_overrides(config, {key: "-1"})
 
 
 def test_actor_states_draws_that_many_distinct_buffer_states():

@@ -358,6 +358,25 @@ def test_anchored_batch_em_keeps_a_unit_no_sample_reaches():
         net.fit(x, y, weight=-np.ones(20_000))
 
 
+def test_width_prior_keeps_a_unit_fitted_to_one_sample_as_wide_as_a_new_one_halved():
+    config = NGnetConfig(init_width=0.3, ridge=0.0, ridge_floor=1e-8)
+    collapsed, kept = NGnet(2, 1, config), NGnet(2, 1, config)
+    for net in (collapsed, kept):
+        net.add_unit([0.5, -0.5], [1.0])  # a constant output 1, covariance 0.3^2 I
+    x, y = np.array([[0.5, -0.5]]), np.array([[3.0]])  # one sample at the unit's mean
+    collapsed.fit(x, y, n_iter=1)
+    kept.fit(x, y, n_iter=1, width_prior=1.0)
+    # without the prior the covariance is the floor's; with one pseudo-sample of the new
+    # unit's shape it is (0 + 0.3^2) / 2 per input, and the output the mean of 3 and 1
+    np.testing.assert_allclose(collapsed.covariances[0], 1e-8 * np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(kept.covariances[0], (0.09 / 2 + 1e-8) * np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(kept.means[0], [0.5, -0.5])
+    np.testing.assert_allclose(kept.predict(x), [[2.0]])
+    assert kept.counts[0] == pytest.approx(2.0)
+    with pytest.raises(ValueError, match="width_prior"):
+        kept.fit(x, y, width_prior=-1.0)
+
+
 def test_batch_em_without_anchor_or_memory_leaves_a_unit_no_sample_reaches_as_it_was():
     x, y = sample_true_ngnet(np.random.default_rng(7), 5_000)
     for fit in ("fit", "fit_grid"):
