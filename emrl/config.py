@@ -105,9 +105,9 @@ class AgentConfig:
     # 40-47 (emrl reproduce --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors
     # softmax --no-figures --set model_iterations=5) median 14, 12.5, 12 against 15, 15,
     # 16.5; but batch EM collapses the model's units onto single transitions (median count
-    # 1, all 300 units spent by episode 40 in every run, against ~180 units holding ~300
-    # samples each), and on held-out seeds 30-39 two of ten policies lost every start for
-    # their last 10+ episodes (docs/findings.md) [here]
+    # 1, all 300 units spent by episode 40 in every run looked at, against ~180 units
+    # holding ~300 samples each), and on held-out seeds 30-39 and 48-59 three of 22
+    # policies lost every start for their last 10+ episodes (docs/findings.md) [here]
     model_width_prior: float = 0.0  # with model_iterations: pseudo-samples of a new unit's
     # shape (covariance diag(model_net.init_width^2)) at each unit's mean in every batch fit,
     # against the collapse above. 1 (with 5 iterations): no collapse (80-89 units); critic
