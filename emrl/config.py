@@ -113,7 +113,8 @@ class AgentConfig:
     # against the collapse above. 1 (with 5 iterations): no collapse (80-89 units); critic
     # benchmark as above 0.91 / 0.90 and 0.94 / 0.93; tuning seeds 20-27 / 0-7 median 13.5
     # (119), last-10 mean 0.80 / 16 (126), 1.00, against the default's 15 (144), 0.90 / 15
-    # (141), 0.93: no clear gain (docs/findings.md) [here]
+    # (141), 0.93: no clear gain; 5: 15 (145), 0.75 / 14.5 (117), 1.00 (docs/findings.md)
+    # [here]
     model_step: bool = False  # the model learns one 0.01 s control step, (x, u) -> (x' - x,
     # r), from the episodes' every step (hold times the data of a held-action model, and a
     # nearly linear map), and Q composes it `hold` times with u held; it learns only between
