@@ -442,15 +442,18 @@ def test_a_fall_ends_the_training_episode_as_terminal():
     assert values[-1] == 0.0 and np.all(values[:-1] != 0.0)
 
 
-def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_buffer():
-    from emrl.agent import Agent
+def _pendulum_learner(seed: int, **changes):
+    """The pendulum's default config with `changes`, its environment, an agent and a
+    generator, the environment and the generator seeded with `seed`."""
+    config = dataclasses.replace(default_config("pendulum", "swingup"), **changes)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(seed)})
+    return config, env, agent_module.Agent(config, 5.0), np.random.default_rng(seed)
 
-    config = dataclasses.replace(default_config("pendulum", "swingup"), actor_replay=100,
-                                 actor_batch=45, model_sweeps=2, model_samples=0,
-                                 model_batch=30, replay_sweeps=1, quadrature_points=5)
-    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
-    agent = Agent(config, 5.0)
-    rng = np.random.default_rng(0)
+
+def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_buffer():
+    config, env, agent, rng = _pendulum_learner(
+        0, actor_replay=100, actor_batch=45, model_sweeps=2, model_samples=0, model_batch=30,
+        replay_sweeps=1, quadrature_points=5)
     for _ in range(2):  # 140 decision transitions in the buffer
         agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
     episode = run.run_episode(env, agent, rng)
@@ -479,14 +482,9 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
 
 
 def test_model_samples_sets_the_model_passes_while_the_buffer_is_small():
-    from emrl.agent import Agent
-
-    config = dataclasses.replace(default_config("pendulum", "swingup"), model_sweeps=1,
-                                 model_samples=300, replay_sweeps=1, value_replay=0,
-                                 actor_replay=50, quadrature_points=3)
-    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(1)})
-    agent = Agent(config, 5.0)
-    rng = np.random.default_rng(1)
+    config, env, agent, rng = _pendulum_learner(
+        1, model_sweeps=1, model_samples=300, replay_sweeps=1, value_replay=0, actor_replay=50,
+        quadrature_points=3)
     passes = []
     for _ in range(4):  # 70, 140, 210, 280 transitions: ceil(300 / size) passes, at least 1
         episode, calls = run.run_episode(env, agent, rng), []
@@ -502,14 +500,9 @@ def test_model_samples_sets_the_model_passes_while_the_buffer_is_small():
 
 
 def test_model_iterations_fit_the_model_by_batch_em_over_the_whole_buffer():
-    from emrl.agent import Agent
-
-    config = dataclasses.replace(default_config("pendulum", "swingup"), model_iterations=4,
-                                 model_width_prior=0.5, replay_sweeps=1, value_replay=0,
-                                 actor_replay=50, quadrature_points=3)
-    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(2)})
-    agent = Agent(config, 5.0)
-    rng = np.random.default_rng(2)
+    config, env, agent, rng = _pendulum_learner(
+        2, model_iterations=4, model_width_prior=0.5, replay_sweeps=1, value_replay=0,
+        actor_replay=50, quadrature_points=3)
     agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
     episode = run.run_episode(env, agent, rng)
     model = agent.critic.model_net
@@ -535,14 +528,8 @@ def test_model_iterations_fit_the_model_by_batch_em_over_the_whole_buffer():
 
 
 def test_actor_states_draws_that_many_distinct_buffer_states():
-    from emrl.agent import Agent
-
-    config = dataclasses.replace(default_config("pendulum", "swingup"), actor_replay=100,
-                                 actor_states=30, replay_sweeps=1, model_sweeps=1,
-                                 quadrature_points=5)
-    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
-    agent = Agent(config, 5.0)
-    rng = np.random.default_rng(0)
+    config, env, agent, rng = _pendulum_learner(
+        0, actor_replay=100, actor_states=30, replay_sweeps=1, model_sweeps=1, quadrature_points=5)
     agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
     episode = run.run_episode(env, agent, rng)
     calls = []
