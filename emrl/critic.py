@@ -255,7 +255,6 @@ class Critic:
             self.model_net.produce(model_inputs[new:], outcomes[new:])
             self.model_net.fit(model_inputs, outcomes, n_iter=cfg.model_iterations,
                                width_prior=cfg.model_width_prior)
-            model_passes = 0
         for sweep in range(max(cfg.replay_sweeps, model_passes)):
             if sweep < cfg.replay_sweeps:
                 targets = lambda_returns(steps["fine_rewards"],
@@ -305,14 +304,17 @@ class Critic:
         return (softmax_policy(q, cfg.temperature) * q).sum(axis=1)
 
     def _model_data(self, steps: dict[str, np.ndarray], inputs, b_states, b_next, b_rewards):
-        """The model's inputs and targets, and its passes this episode: the decision buffer's
-        held actions, or (`model_step`) the step buffer, after the episode's steps join it."""
+        """The model's inputs and targets, and its on-line passes this episode (none with
+        `model_iterations`, the batch fit): the decision buffer's held actions, or
+        (`model_step`) the step buffer, after the episode's steps join it."""
         cfg = self.config
         if self.model_net is None:
             return None, None, 0
         if not cfg.model_step:
+            passes = 0 if cfg.model_iterations else max(
+                cfg.model_sweeps, -(-cfg.model_samples // b_rewards.size))
             return (inputs, self._outcome_targets(b_states, b_next, b_rewards, cfg.hold),
-                    max(cfg.model_sweeps, -(-cfg.model_samples // b_rewards.size)))
+                    passes)
         transition = np.concatenate([steps["fine_states"], steps["fine_actions"][:, None],
                                      steps["fine_rewards"][:, None], steps["fine_next_states"]],
                                     axis=1)
