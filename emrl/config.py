@@ -115,6 +115,20 @@ class AgentConfig:
     # (119), last-10 mean 0.80 / 16 (126), 1.00, against the default's 15 (144), 0.90 / 15
     # (141), 0.93: no clear gain; 5: 15 (145), 0.75 / 14.5 (117), 1.00 (docs/findings.md)
     # [here]
+    model_action_width: float = 2.0  # the width in u (scaled by the torque limit, so
+    # u in [-1, 1]) of the model's new units; model_net.init_width is their width in the state
+    # inputs. Wider than the range of u, so that a unit's gate is set by the state: after 40
+    # episodes the model's units span all of u (sd ~0.58, a uniform over [-1, 1]) and each
+    # holds the held action's outcome as affine in u, as the torque enters the dynamics
+    # (43-56 units against ~170). 0: model_net.init_width in u too (the default until
+    # 2026-12-17). Critic benchmark (README), 16 seeds, episode 5, correlation / resolved
+    # slope sign, on four draws: 0.91 / 0.93, 0.92 / 0.92, 0.93 / 0.93, 0.91 / 0.90 against
+    # 0.89 / 0.89, 0.91 / 0.88, 0.92 / 0.92, 0.90 / 0.87. Pendulum, 32 fresh seeds 68-99
+    # (emrl reproduce --seeds 32 --first-seed 68 --tasks pendulum/swingup --actors softmax
+    # --no-figures --set model_action_width=2.0, and =0): median episodes to success 12.5
+    # (sum 433), 32 / 32, mean success over the last 10 of 40 0.99, against 14.5 (512), 32 /
+    # 32, 0.96; on the 8-seed tuning sets it lost twice to rules set before the runs
+    # (docs/findings.md) [here]
     model_step: bool = False  # the model learns one 0.01 s control step, (x, u) -> (x' - x,
     # r), from the episodes' every step (hold times the data of a held-action model, and a
     # nearly linear map), and Q composes it `hold` times with u held; it learns only between
@@ -248,6 +262,7 @@ class AgentConfig:
             "model_iterations": isinstance(self.model_iterations, int)
             and self.model_iterations >= 0,
             "model_width_prior": self.model_width_prior >= 0,
+            "model_action_width": self.model_action_width >= 0,
             "model_depth": isinstance(self.model_depth, int) and self.model_depth >= 1,
             "advantage_buffer": isinstance(self.advantage_buffer, int)
             and self.advantage_buffer >= 1,
@@ -312,7 +327,7 @@ class AgentConfig:
 # Options whose default is not the behaviour from before they existed: a config written then
 # (a run folder's config.json, an agent.npz) lacks the key and ran with this value.
 _BEFORE_OPTION = {"actor_update": "online", "value_replay": 0, "actor_memory": 0.0,
-                  "model_samples": 0}
+                  "model_samples": 0, "model_action_width": 0.0}
 # The actor fit of the faithful critic and the gradient actor: the on-line EM, no exploration
 # floor, as before the batch fit (the gradient actor's net is deterministic).
 _ONLINE_ACTOR = dict(actor_update="online",

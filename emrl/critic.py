@@ -62,7 +62,13 @@ class Critic:
         config, input_dim = self.config, self.features.dim
         q_net = model_net = v_net = None
         if config.advantage_model:
-            model_net = NGnet(input_dim + 1, self.state_scale.size + 1, config.model_net)
+            model_config = config.model_net
+            if config.model_action_width:  # the state's widths, then u's
+                widths = np.broadcast_to(np.asarray(model_config.init_width, float),
+                                         (input_dim + 1,))
+                model_config = dataclasses.replace(model_config, init_width=tuple(
+                    float(w) for w in widths[:-1]) + (float(config.model_action_width),))
+            model_net = NGnet(input_dim + 1, self.state_scale.size + 1, model_config)
         else:
             q_net = NGnet(input_dim + 1, 1, config.critic_net)
         if config.advantage_critic:  # V(x) takes the state part of the critic's unit widths

@@ -113,10 +113,7 @@ def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
     folder = pathlib.Path(folder)
     config = job.config()
     if (folder / "config.json").exists():
-        saved = json.loads((folder / "config.json").read_text())
-        if _saved_config(saved) != config.to_dict() or saved["seed"] != job.seed:
-            raise ValueError(f"{folder} holds a run of another config or seed; remove it or "
-                             f"use another --out")
+        _check_folder(job, folder)
         if (folder / "agent.npz").exists():
             done = len(run.read_progress(folder / "progress.csv"))
             if done < job.episodes:
@@ -125,6 +122,15 @@ def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
     run.prepare_run_folder(folder, overwrite=True)
     run.train(config, job.seed, job.episodes, folder, media=False)
     return folder
+
+
+def _check_folder(job: Job, folder: pathlib.Path) -> None:
+    """Raises if `folder` holds a run (its config.json) of another config or seed than `job`:
+    one written before a default changed, say, is not taken for a run of the new one."""
+    saved = json.loads((folder / "config.json").read_text())
+    if _saved_config(saved) != job.config().to_dict() or saved.get("seed") != job.seed:
+        raise ValueError(f"{folder} holds a run of another config or seed; remove it or "
+                         f"use another --out")
 
 
 def _saved_config(saved: dict) -> dict | None:
@@ -252,6 +258,8 @@ def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers
     done = progress or (lambda job: None)
     todo = []
     for job in jobs:
+        if (root / job.name / "config.json").exists():
+            _check_folder(job, root / job.name)  # before any run starts
         if _is_finished(job, root / job.name):
             done(job)
         else:

@@ -277,6 +277,21 @@ def test_model_critic_learns_the_held_action_outcome_and_q_is_r_plus_v():
     np.testing.assert_allclose(q, reward + config.gamma**config.hold * critic.value(predicted))
 
 
+def test_model_action_width_is_the_model_units_width_in_u_and_old_configs_keep_theirs():
+    config = default_config("pendulum", "swingup")
+    for width, expected in ((config.model_action_width, (0.25, 0.25, 0.25, 2.0)),
+                            (0.0, (0.25,) * 4)):  # 0: model_net.init_width in u too
+        critic = Critic(dataclasses.replace(config, model_action_width=width), 5.0)
+        critic.model_net.add_unit(np.zeros(4), np.zeros(3))
+        covariance = critic.model_net.covariances[0]
+        np.testing.assert_allclose(covariance, np.diag(np.square(expected)), atol=2e-3)  # ridge
+        assert critic.v_net.n_units == 0  # V's units keep critic_net's widths
+    old = {key: value for key, value in config.to_dict().items() if key != "model_action_width"}
+    assert AgentConfig.from_dict(old).model_action_width == 0.0  # as the run it was written by
+    with pytest.raises(ValueError, match="model_action_width"):
+        with_overrides(config, {"model_action_width": "-1"})
+
+
 def test_model_depth_looks_ahead_with_the_actor_on_the_model_then_reads_v():
     config = dataclasses.replace(default_config("pendulum", "swingup"), model_depth=3)
     critic = Critic(config, 5.0)

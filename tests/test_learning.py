@@ -1,14 +1,15 @@
 """Regression on the learned return: a fixed seed, a fixed number of episodes.
 
-Measured with `emrl train pendulum swingup --episodes 20 --seed 0` on the development machine
-(the default learner, 2026-12-15; the same run as seed 0 of `emrl reproduce --seeds 8
---first-seed 0 --tasks pendulum/swingup --actors softmax --no-figures --set
-model_samples=6000`): the deterministic actor succeeds from none of the 30 evaluation starts
-after episodes 1-8, from 70-80% after episodes 9-10 and from at least 97% of them and from
-hanging still after episodes 11-20; its return from hanging still rises from 5 to 411
-(episode 12) and its mean evaluation return from 100 to 557; the critic's correlation with
-Monte-Carlo returns is 0.97-0.99 after episodes 8-13 (it falls below 0.5 after some episodes
-once the policy is solved).
+Measured with `emrl train pendulum swingup --episodes 40 --seed 40` on the development
+machine (the default learner, 2026-12-17; the same run as seed 40 of `emrl reproduce --seeds 8
+--first-seed 40 --tasks pendulum/swingup --actors softmax --no-figures --set
+model_net.init_width=0.25,0.25,0.25,2.0`, that default bit for bit): the deterministic actor
+succeeds from none of the 30 evaluation starts after episodes 1-9, from 33% (and from hanging
+still) after episode 10 and from at least 93% of them and from hanging still after every
+episode from 11 to 40; its return from hanging still rises from 13 to 407 (episode 13) and its
+mean evaluation return from 148 to 550; the critic's correlation with Monte-Carlo returns is
+0.94-0.99 after episodes 10-15 (it falls below 0.5 after some episodes once the policy is
+solved).
 The run is chosen where the policy is steady around the episode tested (its
 success dips after some episodes on other seeds, see the README), so that last-bit
 differences of BLAS and libm on other machines, which change a run a little, do not turn the
@@ -18,8 +19,9 @@ The acrobot is learned by the value-gradient critic (`--critic value_gradient`),
 `emrl train acrobot balance --critic value_gradient --episodes 40 --seed 20` (2026-12-16; seed
 20 of the README's tuning runs): nothing is fitted and nothing balances after episodes 1-3
 (too few states near the upright), then the deterministic actor balances all 30 evaluation
-starts after episodes 4-14, its mean evaluation return 964-966 (the LQR's 965). The default
-acrobot learner (the V + model critic) balances nothing (README); its test checks that a
+starts after episodes 4-14, its mean evaluation return 964-966 (the LQR's 965). The acrobot
+with the V + model critic (`--critic best`, its default until 2026-12-16) balances nothing
+(README); its test checks that a
 short run stays finite with bounded units and is evaluated, not a learned return.
 """
 
@@ -30,7 +32,7 @@ from emrl.config import default_config
 
 
 def test_pendulum_learns_to_swing_up_and_balance():
-    rows = run.train(default_config("pendulum", "swingup"), seed=0, episodes=12)
+    rows = run.train(default_config("pendulum", "swingup"), seed=40, episodes=13)
     first, last = rows[0], rows[-1]
     assert first["success_fraction"] == 0.0
     assert last["success_fraction"] >= 0.8 and last["hanging_success"]

@@ -122,6 +122,16 @@ def test_run_job_refuses_a_folder_of_another_config(tmp_path):
         reproduce.run_job(job, folder)
 
 
+def test_run_all_refuses_a_finished_run_of_another_config_instead_of_reading_it_back(tmp_path):
+    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1)
+    old_default = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1,
+                                (("model_action_width", "0"),))
+    run.prepare_run_folder(tmp_path / job.name)  # the name the new default's run would have
+    run.train(old_default.config(), 0, 1, tmp_path / job.name, media=False)
+    with pytest.raises(ValueError, match="another config"):
+        reproduce.run_all([job], tmp_path, workers=1)
+
+
 def test_a_run_written_before_an_option_existed_is_resumed_not_refused(tmp_path):
     job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 2)
     folder = tmp_path / job.name
