@@ -27,7 +27,7 @@ import numpy as np
 
 from emrl.config import AgentConfig
 from emrl.features import StateFeatures
-from emrl.ngnet import NGnet
+from emrl.ngnet import NGnet, NGnetConfig
 from suite.common import wrap_angle
 
 Policy = Callable[[np.ndarray], np.ndarray]  # states (T, S) -> actions (T,)
@@ -64,20 +64,22 @@ class Critic:
         if config.advantage_model:
             model_config = config.model_net
             if config.model_action_width:  # the state's widths, then u's
-                widths = np.broadcast_to(np.asarray(model_config.init_width, float),
-                                         (input_dim + 1,))
-                model_config = dataclasses.replace(model_config, init_width=tuple(
-                    float(w) for w in widths[:-1]) + (float(config.model_action_width),))
+                model_config = dataclasses.replace(model_config, init_width=self._state_widths(
+                    model_config) + (float(config.model_action_width),))
             model_net = NGnet(input_dim + 1, self.state_scale.size + 1, model_config)
         else:
             q_net = NGnet(input_dim + 1, 1, config.critic_net)
         if config.advantage_critic:  # V(x) takes the state part of the critic's unit widths
-            widths = np.broadcast_to(np.asarray(config.critic_net.init_width, float),
-                                     (input_dim + 1,))
             v_config = dataclasses.replace(config.critic_net,
-                                           init_width=tuple(float(w) for w in widths[:-1]))
+                                           init_width=self._state_widths(config.critic_net))
             v_net = NGnet(input_dim, 1, v_config)
         return q_net, v_net, model_net
+
+    def _state_widths(self, net_config: NGnetConfig) -> tuple[float, ...]:
+        """The new-unit widths of an (x, u) net's config over its state inputs (all but u)."""
+        widths = np.broadcast_to(np.asarray(net_config.init_width, float),
+                                 (self.features.dim + 1,))
+        return tuple(float(w) for w in widths[:-1])
 
     @property
     def has_value(self) -> bool:

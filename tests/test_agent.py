@@ -285,7 +285,8 @@ def test_model_action_width_is_the_model_units_width_in_u_and_old_configs_keep_t
         critic.model_net.add_unit(np.zeros(4), np.zeros(3))
         covariance = critic.model_net.covariances[0]
         np.testing.assert_allclose(covariance, np.diag(np.square(expected)), atol=2e-3)  # ridge
-        assert critic.v_net.n_units == 0  # V's units keep critic_net's widths
+        critic.v_net.add_unit(np.zeros(3), [0.0])  # V's units keep critic_net's widths
+        np.testing.assert_allclose(critic.v_net.covariances[0], 0.0625 * np.eye(3), atol=2e-3)
     old = {key: value for key, value in config.to_dict().items() if key != "model_action_width"}
     assert AgentConfig.from_dict(old).model_action_width == 0.0  # as the run it was written by
     with pytest.raises(ValueError, match="model_action_width"):
