@@ -253,7 +253,9 @@ class NGnet:
         """
         if outer is None:
             outer = self._outer(xt)
-        return np.maximum(outer @ self._precision.T - 1.0, 0.0)
+        distances = outer @ self._precision.T
+        distances -= 1.0
+        return np.maximum(distances, 0.0, out=distances)
 
     @staticmethod
     def _outer(xt: np.ndarray) -> np.ndarray:
@@ -262,13 +264,18 @@ class NGnet:
 
     def _log_gaussians(self, xt: np.ndarray) -> np.ndarray:
         """log G_i(x) (1b) for a batch x~ (T, K) -> (T, M)."""
-        return -0.5 * (self.input_dim * _LOG_2PI + self._log_det + self._mahalanobis(xt))
+        log_g = self._mahalanobis(xt)
+        log_g += self.input_dim * _LOG_2PI + self._log_det
+        log_g *= -0.5
+        return log_g
 
     def _unit_weights(self, xt: np.ndarray) -> np.ndarray:
         """N_i(x) (1c) for a batch x~ (T, K) -> (T, M), normalised in the log domain."""
         log_g = self._log_gaussians(xt)
-        weights = np.exp(log_g - log_g.max(axis=1, keepdims=True))
-        return weights / weights.sum(axis=1, keepdims=True)
+        log_g -= log_g.max(axis=1, keepdims=True)
+        weights = np.exp(log_g, out=log_g)
+        weights /= weights.sum(axis=1, keepdims=True)
+        return weights
 
     def _log_output_density(self, y: np.ndarray, unit_outputs: np.ndarray) -> np.ndarray:
         """log Normal(y; W~_i x~, sigma_i^2 I), (T, M)."""
@@ -628,16 +635,26 @@ class NGnet:
             units = self._units_in_reach(log_gate, outputs, grid)  # (T, U)
             log_gate = np.take_along_axis(log_gate, units, axis=1)
             outputs = np.take_along_axis(outputs, units[:, :, None], axis=1)
-            residual = ((grid[None, :, None, :] - outputs[:, None]) ** 2).sum(axis=3)
-            log_joint = log_gate[:, None, :] - 0.5 * residual / self._variance[units][:, None, :]
-            peak = log_joint.max(axis=2, keepdims=True)  # (3) for (T, J, U), in the log domain
-            joint = np.exp(log_joint - peak)
+            # (3) for (T, J, U), in the log domain, in one array updated in place
+            residual = grid[None, :, None, :] - outputs[:, None]  # y_j - W~_i x~
+            residual = (residual[..., 0] ** 2 if self.output_dim == 1  # no sum over one output
+                        else (residual ** 2).sum(axis=3))
+            residual *= 0.5
+            residual /= self._variance[units][:, None, :]
+            log_joint = np.subtract(log_gate[:, None, :], residual, out=residual)
+            peak = log_joint.max(axis=2, keepdims=True)
+            log_joint -= peak
+            joint = np.exp(log_joint, out=log_joint)
             total = joint.sum(axis=2, keepdims=True)
-            responsibility = joint * (weights[:, :, None] / total)
-            # per input and unit, the sums over j of r_tji (1, y_j, |y_j|^2): (T, 2 + D, M)
-            moments = np.zeros((rows, grid_moments.shape[0], self.n_units))
-            np.put_along_axis(moments, units[:, None, :],
-                              np.einsum("cj,tju->tcu", grid_moments, responsibility), axis=2)
+            responsibility = np.multiply(joint, weights[:, :, None] / total, out=joint)
+            # per input and unit, the sums over j of r_tji (1, y_j, |y_j|^2): (T, 2 + D, M),
+            # written at each row's units (flat places channel * M + unit)
+            channels = grid_moments.shape[0]
+            moments = np.zeros((rows, channels * self.n_units))
+            places = np.arange(channels)[None, :, None] * self.n_units + units[:, None, :]
+            moments[np.arange(rows)[:, None, None], places] = np.einsum(
+                "cj,tju->tcu", grid_moments, responsibility)
+            moments = moments.reshape(rows, channels, self.n_units)
             counts = moments[:, 0]
             stats = np.concatenate((counts.T @ outer,
                                     np.einsum("tdm,tk->mdk", moments[:, 1:-1], xt).reshape(
