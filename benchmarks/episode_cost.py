@@ -1,11 +1,13 @@
 """Wall time of one learning episode, split into its parts, next to raw mujoco.mj_step loops.
 
     python benchmarks/episode_cost.py [--warmup 30] [--episodes 5] [--tasks pendulum/swingup,...]
+                                      [--critic default|best|faithful|value_gradient]
                                       [--set KEY=VALUE ...]
 
-Per task, the default learner (with the `--set` overrides, as in `emrl train`) is trained for
-`--warmup` episodes (30: its networks have their units and the critic's 2000-transition buffer
-is full, as in the rest of a 40-episode run: the cost of the replay grows with the buffer),
+Per task, the default learner (the `--critic` variant and the `--set` overrides, as in `emrl
+train`) is trained for `--warmup` episodes (30: its networks have their units and the critic's
+2000-transition buffer is full, as in the rest of a 40-episode run: the cost of the replay
+grows with the buffer),
 then `--episodes` more are timed, split into:
 - simulation: the dm_control environment's steps inside the episode;
 - actor: acting (sampling u and its log density) plus learning after the episode;
@@ -27,7 +29,7 @@ import suite
 from emrl import agent as agent_module
 from emrl import evaluation, run
 from emrl.agent import Agent, critic_diagnostics
-from emrl.config import default_config, parse_overrides, with_overrides
+from emrl.config import CRITICS, default_config, parse_overrides, with_overrides
 from suite import rollout
 
 
@@ -61,9 +63,9 @@ def raw_step_seconds(env, steps: int) -> float:
     return best
 
 
-def measure(domain: str, task: str, warmup: int, episodes: int,
-            overrides: dict[str, str]) -> dict:
-    config = with_overrides(default_config(domain, task), overrides)
+def measure(domain: str, task: str, warmup: int, episodes: int, overrides: dict[str, str],
+            critic: str = "default") -> dict:
+    config = with_overrides(default_config(domain, task, critic=critic), overrides)
     rng = np.random.default_rng(0)
     env = run.make_env(config, 0)
     eval_env = suite.load(domain, task)
@@ -108,6 +110,7 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=30)
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--tasks", default="pendulum/swingup,acrobot/balance")
+    parser.add_argument("--critic", default="default", choices=("default", *CRITICS))
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config value (repeatable)")
     args = parser.parse_args()
@@ -119,7 +122,8 @@ def main() -> None:
         domain, task = item.split("/")
         try:
             with threadpool_limits(1):
-                result = measure(domain, task, args.warmup, args.episodes, overrides)
+                result = measure(domain, task, args.warmup, args.episodes, overrides,
+                                 args.critic)
         except ValueError as error:
             parser.error(str(error))
         raw, medians = result["raw"], result["medians"]

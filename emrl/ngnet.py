@@ -46,6 +46,8 @@ _KIND = "emrl.NGnet"
 _LOG_2PI = math.log(2.0 * math.pi)
 _NEGLIGIBLE = 1e-10  # a responsibility below this leaves a unit's statistics unchanged
 _REACH = 40.0  # fit_grid leaves out units whose posterior is below e^-40 at every output
+_EXP_ZERO = -746.0  # exp(x) is 0.0 in double precision for every x <= this
+_BLOCK_SIZE = 2**18  # fit_grid's E-step goes through its inputs in arrays of about this size
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,6 +119,13 @@ class NGnetConfig:
         if isinstance(values.get("init_width"), list):
             values["init_width"] = tuple(values["init_width"])
         return cls(**values)
+
+
+def _exp(log_values: np.ndarray) -> np.ndarray:
+    """exp of a log-domain array, to the bit; where it is 0.0 (arguments <= _EXP_ZERO) it is
+    not computed, since NumPy's exp takes ~5x longer where its result underflows."""
+    values = np.zeros_like(log_values)
+    return np.exp(log_values, out=values, where=~(log_values <= _EXP_ZERO))
 
 
 def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
@@ -273,7 +282,7 @@ class NGnet:
         """N_i(x) (1c) for a batch x~ (T, K) -> (T, M), normalised in the log domain."""
         log_g = self._log_gaussians(xt)
         log_g -= log_g.max(axis=1, keepdims=True)
-        weights = np.exp(log_g, out=log_g)
+        weights = _exp(log_g)
         weights /= weights.sum(axis=1, keepdims=True)
         return weights
 
@@ -544,7 +553,8 @@ class NGnet:
         # E-step (3) for the whole batch, in the log domain: (B, M).
         log_joint = self._log_norm - 0.5 * mahalanobis + self._log_output_residual(
             ys, self._unit_outputs(xts))
-        posterior = np.exp(log_joint - log_joint.max(axis=1, keepdims=True))
+        log_joint -= log_joint.max(axis=1, keepdims=True)
+        posterior = _exp(log_joint)
         responsibility = (weights / posterior.sum(axis=1))[:, None] * posterior
         responsibility[responsibility <= _NEGLIGIBLE] = 0.0
         # lambda(t) and eta(t) (7b) of the B steps: 1/eta_j = 1 + lambda_j / eta_{j-1}.
@@ -632,44 +642,60 @@ class NGnet:
             # log G_i(x) with the output Gaussian's constant: log P(x, y, i) at a zero residual
             log_gate = self._log_norm - 0.5 * self._mahalanobis(xt, outer)  # (T, M)
             outputs = self._unit_outputs(xt)  # (T, M, D)
-            units = self._units_in_reach(log_gate, outputs, grid)  # (T, U)
-            log_gate = np.take_along_axis(log_gate, units, axis=1)
-            outputs = np.take_along_axis(outputs, units[:, :, None], axis=1)
-            # (3) for (T, J, U), in the log domain, in one array updated in place
-            residual = grid[None, :, None, :] - outputs[:, None]  # y_j - W~_i x~
-            residual = (residual[..., 0] ** 2 if self.output_dim == 1  # no sum over one output
-                        else (residual ** 2).sum(axis=3))
-            residual *= 0.5
-            residual /= self._variance[units][:, None, :]
-            log_joint = np.subtract(log_gate[:, None, :], residual, out=residual)
-            peak = log_joint.max(axis=2, keepdims=True)
-            log_joint -= peak
-            joint = np.exp(log_joint, out=log_joint)
-            total = joint.sum(axis=2, keepdims=True)
-            responsibility = np.multiply(joint, weights[:, :, None] / total, out=joint)
-            # per input and unit, the sums over j of r_tji (1, y_j, |y_j|^2): (T, 2 + D, M),
-            # written at each row's units (flat places channel * M + unit)
-            channels = grid_moments.shape[0]
-            moments = np.zeros((rows, channels * self.n_units))
-            places = np.arange(channels)[None, :, None] * self.n_units + units[:, None, :]
-            moments[np.arange(rows)[:, None, None], places] = np.einsum(
-                "cj,tju->tcu", grid_moments, responsibility)
-            moments = moments.reshape(rows, channels, self.n_units)
+            reach = self._reach(log_gate, outputs, grid)
+            moments = np.empty((rows, grid_moments.shape[0], self.n_units))
+            log_norm = np.empty((rows, points))
+            block = max(1, _BLOCK_SIZE // (points * reach))  # inputs a block, row by row alike
+            for start in range(0, rows, block):
+                part = slice(start, start + block)
+                moments[part], log_norm[part] = self._grid_posteriors(
+                    log_gate[part], outputs[part], grid, weights[part], grid_moments, reach)
             counts = moments[:, 0]
             stats = np.concatenate((counts.T @ outer,
                                     np.einsum("tdm,tk->mdk", moments[:, 1:-1], xt).reshape(
                                         self.n_units, -1),
                                     moments[:, -1].sum(axis=0)[:, None]), axis=1)
-            log_norm = peak[:, :, 0] + np.log(total[:, :, 0]) - math.log(self.n_units)
             return stats, counts.sum(axis=0), float((weights * log_norm).sum())
 
         return self._batch_em(e_step, float(weights.sum()), n_iter, tol, anchor, memory)
 
-    def _units_in_reach(self, log_gate: np.ndarray, outputs: np.ndarray,
-                        grid: np.ndarray) -> np.ndarray:
-        """For each input, the indices (T, U) of the U units of largest `log_gate` (the log
-        joint (2) at a zero residual, (T, M)) that include every unit whose posterior can
-        exceed e^-_REACH at some output of `grid`.
+    def _grid_posteriors(self, log_gate: np.ndarray, outputs: np.ndarray, grid: np.ndarray,
+                         weights: np.ndarray, grid_moments: np.ndarray,
+                         reach: int) -> tuple[np.ndarray, np.ndarray]:
+        """The E-step (3) of `fit_grid` for a block of inputs, over each input's `reach` units
+        of largest gate: per input and unit the weighted sums over the grid's outputs y_j of
+        r_tji (1, y_j, |y_j|^2), (T, 2 + D, M), and log P(x_t, y_j), (T, J).
+
+        `log_gate` (T, M) and `outputs` (T, M, D) as in `fit_grid`, `weights` (T, J).
+        """
+        rows, channels = log_gate.shape[0], grid_moments.shape[0]
+        units = self._units_in_reach(log_gate, reach)  # (T, U)
+        log_gate = np.take_along_axis(log_gate, units, axis=1)
+        outputs = np.take_along_axis(outputs, units[:, :, None], axis=1)
+        # (3) for (T, J, U), in the log domain, in one array updated in place
+        residual = grid[None, :, None, :] - outputs[:, None]  # y_j - W~_i x~
+        residual = (residual[..., 0] ** 2 if self.output_dim == 1  # no sum over one output
+                    else (residual ** 2).sum(axis=3))
+        residual *= 0.5
+        residual /= self._variance[units][:, None, :]
+        log_joint = np.subtract(log_gate[:, None, :], residual, out=residual)
+        peak = log_joint.max(axis=2, keepdims=True)
+        log_joint -= peak
+        joint = _exp(log_joint)
+        total = joint.sum(axis=2, keepdims=True)
+        responsibility = np.multiply(joint, weights[:, :, None] / total, out=joint)
+        # the sums over j, written at each row's units (flat places channel * M + unit)
+        moments = np.zeros((rows, channels * self.n_units))
+        places = np.arange(channels)[None, :, None] * self.n_units + units[:, None, :]
+        moments[np.arange(rows)[:, None, None], places] = np.einsum(
+            "cj,tju->tcu", grid_moments, responsibility)
+        log_norm = peak[:, :, 0] + np.log(total[:, :, 0]) - math.log(self.n_units)
+        return moments.reshape(rows, channels, self.n_units), log_norm
+
+    def _reach(self, log_gate: np.ndarray, outputs: np.ndarray, grid: np.ndarray) -> int:
+        """How many units U of largest `log_gate` (the log joint (2) at a zero residual,
+        (T, M)) include, for every input, each unit whose posterior can exceed e^-_REACH at
+        some output of `grid`.
 
         A unit's log joint is at most its log gate; the unit of largest gate has a log joint
         of at least its gate less its largest residual term over the grid: units more than
@@ -680,7 +706,10 @@ class NGnet:
         worst_residual = ((grid[None, :, :] - outputs[rows, best][:, None, :]) ** 2).sum(
             axis=2).max(axis=1)
         floor = log_gate[rows, best] - 0.5 * worst_residual / self._variance[best]
-        reach = int((log_gate > (floor - _REACH)[:, None]).sum(axis=1).max())
+        return int((log_gate > (floor - _REACH)[:, None]).sum(axis=1).max())
+
+    def _units_in_reach(self, log_gate: np.ndarray, reach: int) -> np.ndarray:
+        """For each input, the indices (T, U) of the `reach` units of largest `log_gate`."""
         if reach == self.n_units:
             return np.broadcast_to(np.arange(self.n_units), log_gate.shape)
         return np.argpartition(-log_gate, reach - 1, axis=1)[:, :reach]

@@ -6,6 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from emrl import ngnet
 from emrl.ngnet import NGnet, NGnetConfig
 
 # A known stochastic NGnet (2): N = 2, D = 1, three well-separated units.
@@ -322,9 +323,9 @@ def test_batch_em_on_a_grid_of_outputs_equals_batch_em_on_the_samples():
     x = rng.uniform(-6, 6, (400, 2))
     grid = np.linspace(-3, 3, 7)
     weights = rng.uniform(0, 1, (400, 7)) * (rng.random((400, 7)) > 0.3)
-    reach = net._units_in_reach(net._log_norm - 0.5 * net._mahalanobis(net._augment(x)),
-                                net._unit_outputs(net._augment(x)), grid[:, None])
-    assert reach.shape[1] < net.n_units  # the shortcut is taken
+    reach = net._reach(net._log_norm - 0.5 * net._mahalanobis(net._augment(x)),
+                       net._unit_outputs(net._augment(x)), grid[:, None])
+    assert reach < net.n_units  # the shortcut is taken
     on_grid = copy.deepcopy(net).fit_grid(x, grid, weights, n_iter=5, tol=0.0, anchor=2.0)
     samples = copy.deepcopy(net).fit(np.repeat(x, 7, axis=0), np.tile(grid, 400)[:, None],
                                      n_iter=5, tol=0.0, weight=weights.reshape(-1), anchor=2.0)
@@ -337,6 +338,27 @@ def test_batch_em_on_a_grid_of_outputs_equals_batch_em_on_the_samples():
     with pytest.raises(ValueError, match="weight"):
         net.fit_grid(x, grid, -weights)
 
+
+def test_batch_em_on_a_grid_gives_the_same_numbers_in_blocks_of_inputs(monkeypatch):
+    """fit_grid's E-step goes through the inputs in blocks: to the bit as in one block."""
+    rng = np.random.default_rng(8)
+    net = NGnet(2, 1, NGnetConfig(min_variance=0.5))
+    for centre in rng.uniform(-6, 6, (40, 2)):
+        net.add_unit(centre, [rng.normal()], width=0.4, variance=1.0)
+    x = rng.uniform(-6, 6, (301, 2))
+    grid = np.linspace(-3, 3, 5)
+    weights = rng.uniform(0, 1, (301, 5))
+    fits = {}
+    for size in (ngnet._BLOCK_SIZE, 700):  # one block; blocks of a few inputs, the last short
+        monkeypatch.setattr(ngnet, "_BLOCK_SIZE", size)
+        fits[size] = [copy.deepcopy(net).fit_grid(x, grid, weights, n_iter=n_iter, tol=tol,
+                                                  anchor=2.0).state_dict()
+                      for n_iter, tol in ((3, 0.0), (200, 1e-4))]  # the likelihood stops it
+    whole, blocks = fits.values()
+    for one, other in zip(whole, blocks):
+        for key, value in one.items():
+            if key != "config":
+                assert np.array_equal(value, other[key]), key
 
 def test_anchored_batch_em_keeps_a_unit_no_sample_reaches():
     net = started_net(NGnetConfig())
