@@ -120,13 +120,14 @@ def _run_batch(env, policy, model, datas: list, qpos0: np.ndarray, qvel0: np.nda
     qpos[:, 0], qvel[:, 0] = qpos0, qvel0
     for data, q, v in zip(datas, qpos0, qvel0):
         data.qpos[:], data.qvel[:] = q, v
+    views = [(data, data.ctrl, data.qpos, data.qvel) for data in datas]  # made once, not per step
     for step in range(n_steps):
         action = np.clip(policy(observation_vector(qpos[:, step], qvel[:, step])), low, high)
         actions[:, step] = action
-        for b, data in enumerate(datas):
-            data.ctrl[:] = action[b]
+        for b, (data, ctrl, data_qpos, data_qvel) in enumerate(views):
+            ctrl[:] = action[b]
             for _ in range(n_sub_steps):
                 mujoco.mj_step(model, data)
-            qpos[b, step + 1], qvel[b, step + 1] = data.qpos, data.qvel
+            qpos[b, step + 1], qvel[b, step + 1] = data_qpos, data_qvel
     rewards = env.task.reward_of_states(wrap_angle(qpos[:, 1:]), qvel[:, 1:])
     return {"qpos": qpos, "qvel": qvel, "actions": actions, "rewards": rewards}
