@@ -122,8 +122,8 @@ class NGnetConfig:
 
 
 def _exp(log_values: np.ndarray) -> np.ndarray:
-    """exp of a log-domain array, to the bit; where it is 0.0 (arguments <= _EXP_ZERO) it is
-    not computed, since NumPy's exp takes ~5x longer where its result underflows."""
+    """exp of a log-domain array, to the bit (a NaN stays NaN); where it is 0.0 (arguments <=
+    _EXP_ZERO) it is not computed, since NumPy's exp takes ~5x longer where it underflows."""
     values = np.zeros_like(log_values)
     return np.exp(log_values, out=values, where=~(log_values <= _EXP_ZERO))
 
@@ -645,7 +645,7 @@ class NGnet:
             reach = self._reach(log_gate, outputs, grid)
             moments = np.empty((rows, grid_moments.shape[0], self.n_units))
             log_norm = np.empty((rows, points))
-            block = max(1, _BLOCK_SIZE // (points * reach))  # inputs a block, row by row alike
+            block = max(1, _BLOCK_SIZE // (points * reach))  # inputs; any block: same numbers
             for start in range(0, rows, block):
                 part = slice(start, start + block)
                 moments[part], log_norm[part] = self._grid_posteriors(

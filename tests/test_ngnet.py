@@ -360,6 +360,7 @@ def test_batch_em_on_a_grid_gives_the_same_numbers_in_blocks_of_inputs(monkeypat
             if key != "config":
                 assert np.array_equal(value, other[key]), key
 
+
 def test_anchored_batch_em_keeps_a_unit_no_sample_reaches():
     net = started_net(NGnetConfig())
     net.add_unit([20.0, 20.0], [3.0], width=0.5, variance=0.5)
