@@ -118,8 +118,12 @@ def main() -> None:
         overrides = parse_overrides(args.set)
     except ValueError as error:
         parser.error(str(error))
-    for item in args.tasks.split(","):
-        domain, task = item.split("/")
+    tasks = [tuple(item.partition("/")[::2]) for item in args.tasks.split(",")]
+    for item, pair in zip(args.tasks.split(","), tasks):
+        if pair not in suite.ALL_TASKS:
+            parser.error(f"unknown task {item!r}; valid: "
+                         + ", ".join(f"{d}/{t}" for d, t in suite.ALL_TASKS))
+    for domain, task in tasks:
         try:
             with threadpool_limits(1):
                 result = measure(domain, task, args.warmup, args.episodes, overrides,
