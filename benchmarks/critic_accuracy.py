@@ -52,7 +52,12 @@ def main() -> None:
     parser.add_argument("--same-episodes", action="store_true",
                         help="every variant learns from the same behaviour episodes a seed")
     args = parser.parse_args()
-    show = [int(e) for e in args.show.split(",") if int(e) <= args.episodes]
+    if min(args.episodes, args.seeds) < 1:
+        parser.error(f"--episodes and --seeds must be >= 1; got {args.episodes}, {args.seeds}")
+    try:
+        show = [int(e) for e in args.show.split(",") if int(e) <= args.episodes]
+    except ValueError:
+        parser.error(f"--show must be integers, comma-separated; got {args.show!r}")
     if min(args.pairs, args.states) < 2:
         parser.error(f"--pairs and --states must be at least 2; got {args.pairs}, {args.states}")
     try:

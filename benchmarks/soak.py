@@ -46,7 +46,12 @@ def main() -> None:
                   f"RSS {resident_mib():.0f} MiB, after malloc_trim {trimmed_mib():.0f} MiB, "
                   f"{row['wall_time']:.0f} s", flush=True)
 
-    cfg = config.default_config(args.domain, args.task)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1; got {args.episodes}")
+    try:
+        cfg = config.default_config(args.domain, args.task)
+    except ValueError as error:
+        parser.error(str(error))
     run.train(cfg, args.seed, args.episodes, progress=progress)
     print(f"{args.episodes} episodes, no non-finite value")
 
