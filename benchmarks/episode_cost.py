@@ -115,14 +115,9 @@ def main() -> None:
                         help="override a config value (repeatable)")
     args = parser.parse_args()
     try:
-        overrides = parse_overrides(args.set)
+        overrides, tasks = parse_overrides(args.set), suite.parse_tasks(args.tasks)
     except ValueError as error:
         parser.error(str(error))
-    tasks = [tuple(item.partition("/")[::2]) for item in args.tasks.split(",")]
-    for item, pair in zip(args.tasks.split(","), tasks):
-        if pair not in suite.ALL_TASKS:
-            parser.error(f"unknown task {item!r}; valid: "
-                         + ", ".join(f"{d}/{t}" for d, t in suite.ALL_TASKS))
     for domain, task in tasks:
         try:
             with threadpool_limits(1):

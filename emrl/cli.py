@@ -148,19 +148,6 @@ def _train(args) -> None:
         print(path)
 
 
-def _task_list(text: str) -> list[tuple[str, str]]:
-    import suite
-
-    tasks = []
-    for item in text.split(","):
-        domain, _, task = item.partition("/")
-        if (domain, task) not in suite.ALL_TASKS:
-            valid = ", ".join(f"{d}/{t}" for d, t in suite.ALL_TASKS)
-            raise ValueError(f"unknown task {item!r}; valid: {valid}")
-        tasks.append((domain, task))
-    return tasks
-
-
 def _choices(text: str, allowed: tuple[str, ...], what: str) -> list[str]:
     items = text.split(",")
     for item in items:
@@ -180,12 +167,13 @@ def _grid(items: list[str]) -> dict[str, list[str]]:
 
 
 def _reproduce(args) -> None:
+    import suite
     from emrl import config, reproduce, run
 
     if args.address and args.backend != "ray":
         raise ValueError("--address needs --backend ray")
     jobs = reproduce.make_jobs(
-        _task_list(args.tasks), _choices(args.actors, config.ACTORS, "actor"),
+        suite.parse_tasks(args.tasks), _choices(args.actors, config.ACTORS, "actor"),
         _choices(args.critics, ("default",) + config.CRITICS, "critic"),
         range(args.first_seed, args.first_seed + args.seeds), args.episodes,
         fixed=config.parse_overrides(args.set), grid=_grid(args.grid))

@@ -19,6 +19,18 @@ _DOMAINS = {
 ALL_TASKS = tuple((domain, task) for domain, tasks in _DOMAINS.items() for task in tasks)
 
 
+def parse_tasks(text: str) -> list[tuple[str, str]]:
+    """"domain/task,..." as (domain, task) pairs; an unknown one raises ValueError naming it."""
+    tasks = []
+    for item in text.split(","):
+        domain, _, task = item.partition("/")
+        if (domain, task) not in ALL_TASKS:
+            valid = ", ".join(f"{d}/{t}" for d, t in ALL_TASKS)
+            raise ValueError(f"unknown task {item!r}; valid: {valid}")
+        tasks.append((domain, task))
+    return tasks
+
+
 def load(domain_name: str, task_name: str, task_kwargs: dict | None = None,
          environment_kwargs: dict | None = None) -> control.Environment:
     """Returns the environment of `domain_name`/`task_name`; `task_kwargs` may hold `random`."""
