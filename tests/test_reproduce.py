@@ -199,6 +199,8 @@ def test_report_files_from_run_folders(tmp_path):
     (["--grid", "temperature"], "--grid takes KEY=V1,V2"),
     (["--set", "gamma=2"], "gamma is out of range"),
     (["--backend", "spark"], "invalid choice"),
+    (["--workers", "two"], "--workers: must be an integer, got 'two'"),
+    (["--seeds", "0"], "--seeds: must be at least 1, got 0"),
     (["--address", "10.0.0.1:6379"], "--address needs --backend ray"),
     (["--out", "/proc/nope/x"], "/proc/nope"),
 ])
