@@ -23,12 +23,14 @@ def _parser() -> argparse.ArgumentParser:
     commands.add_parser("tasks", help="list the suite's tasks")
     render = commands.add_parser("render",
                                  help="render a policy's episode: video, stroboscope, plot")
-    render.add_argument("domain")
-    render.add_argument("task")
-    render.add_argument("--policy", choices=_RENDER_POLICIES, default="reference")
-    render.add_argument("--init",
-                        help="initial state of the task (pendulum: upright, bottom, uniform)")
-    render.add_argument("--seed", type=int, default=0, help="seed of the task's initial state")
+    render.add_argument("domain", help="e.g. pendulum (emrl tasks lists them)")
+    render.add_argument("task", help="e.g. swingup")
+    render.add_argument("--policy", choices=_RENDER_POLICIES, default="reference",
+                        help="default: %(default)s")
+    render.add_argument("--init", help="initial state of the pendulum's episode: upright, "
+                                       "bottom, uniform or mixed (the acrobot takes none)")
+    render.add_argument("--seed", type=_non_negative_int, default=0,
+                        help="seed of the task's initial state (default: %(default)s)")
     render.add_argument("--video", type=pathlib.Path, help="MP4 path")
     render.add_argument("--strobe", type=pathlib.Path,
                         help="stroboscope PNG path; writes PATH (time strip) and PATH-ghosts.png")
@@ -36,10 +38,12 @@ def _parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser("train",
                                 help="train the on-line EM actor-critic; write a run folder")
-    train.add_argument("domain")
-    train.add_argument("task")
-    train.add_argument("--episodes", type=_positive_int, default=30)
-    train.add_argument("--seed", type=_non_negative_int, default=0)
+    train.add_argument("domain", help="e.g. pendulum (emrl tasks lists them)")
+    train.add_argument("task", help="e.g. swingup")
+    train.add_argument("--episodes", type=_positive_int, default=30,
+                       help="episodes to train (default: %(default)s)")
+    train.add_argument("--seed", type=_non_negative_int, default=0,
+                       help="the run's seed: all its randomness (default: %(default)s)")
     train.add_argument("--out", type=pathlib.Path, required=True, help="run folder to write")
     train.add_argument("--actor", choices=("softmax", "gradient"), default="softmax")
     train.add_argument("--critic", choices=("default", "best", "faithful", "value_gradient"),
@@ -54,11 +58,12 @@ def _parser() -> argparse.ArgumentParser:
 
     reproduce = commands.add_parser(
         "reproduce", help="many seeds x tasks x actors (x a config grid), then a report")
-    reproduce.add_argument("--seeds", type=_positive_int, default=10, help="seeds per group")
+    reproduce.add_argument("--seeds", type=_positive_int, default=10,
+                           help="seeds per group (default: %(default)s)")
     reproduce.add_argument("--first-seed", type=_non_negative_int, default=0,
                            help="seeds are FIRST_SEED .. FIRST_SEED + SEEDS - 1")
     reproduce.add_argument("--episodes", type=_positive_int, default=40,
-                           help="the budget of each run")
+                           help="the budget of each run (default: %(default)s)")
     reproduce.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
                            help="comma-separated DOMAIN/TASK")
     reproduce.add_argument("--actors", default="softmax,gradient", help="comma-separated")

@@ -33,3 +33,15 @@ def test_random_argv_never_raises(seed, monkeypatch, tmp_path, capsys):
             code = exit_.code
         assert code in (0, 1, 2), argv
         assert "Traceback" not in capsys.readouterr().err, argv
+
+
+def test_help_names_the_pendulums_initial_states_and_the_defaults(capsys):
+    from suite import pendulum
+    with pytest.raises(SystemExit):
+        cli.main(["render", "--help"])
+    render_help = " ".join(capsys.readouterr().out.split())
+    assert all(init in render_help for init in pendulum.INITS)
+    with pytest.raises(SystemExit):
+        cli.main(["train", "--help"])
+    train_help = " ".join(capsys.readouterr().out.split())
+    assert "episodes to train (default: 30)" in train_help and "(default: 0)" in train_help
