@@ -114,9 +114,9 @@ class AgentConfig:
     # benchmark as above 0.91 / 0.90 and 0.94 / 0.93; tuning seeds 20-27 / 0-7 median 13.5
     # (119), last-10 mean 0.80 / 16 (126), 1.00, against the default's 15 (144), 0.90 / 15
     # (141), 0.93: no clear gain; 5: 15 (145), 0.75 / 14.5 (117), 1.00. With
-    # model_action_width=2.0 (1, 5 iterations): 17.5 (141), 0.87 / 11.5 (101), 0.76 against
-    # 14 (107), 1.00 / 13 (110), 0.99, for 0.49 s an episode against 0.63 s
-    # (docs/findings.md) [here]
+    # model_action_width=2.0 (model_width_prior=1, model_iterations=5): 17.5 (141), 0.87 /
+    # 11.5 (101), 0.76 against 14 (107), 1.00 / 13 (110), 0.99, for 0.49 s an episode
+    # against 0.63 s (docs/findings.md) [here]
     model_action_width: float = 2.0  # the width in u (scaled by the torque limit, so
     # u in [-1, 1]) of the model's new units; model_net.init_width is their width in the state
     # inputs. Wider than the range of u, so that a unit's gate is set by the state: after 40

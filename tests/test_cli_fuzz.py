@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from emrl import cli, media, reproduce, run
+from suite import pendulum
 
 TOKENS = ["tasks", "render", "train", "evaluate", "reproduce", "--tasks", "--actors", "--grid",
           "--backend", "ray", "--workers", "pendulum/swingup", "acrobot/x", "hold=1,2",
@@ -36,7 +37,6 @@ def test_random_argv_never_raises(seed, monkeypatch, tmp_path, capsys):
 
 
 def test_help_names_the_pendulums_initial_states_and_the_defaults(capsys):
-    from suite import pendulum
     with pytest.raises(SystemExit):
         cli.main(["render", "--help"])
     render_help = " ".join(capsys.readouterr().out.split())
