@@ -8,6 +8,8 @@
     python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER [REPRODUCE_FOLDER ...]
     python benchmarks/diagnose_pendulum.py fit RUN_FOLDER [--iterations 5]
     python benchmarks/diagnose_pendulum.py upright [--episodes 14] [--seed 1] [--set K=V ...]
+    python benchmarks/diagnose_pendulum.py holds [--episodes 18] [--seed 0] [--set K=V ...]
+                                          [--run RUN_FOLDER ...]
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
 start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome,
@@ -57,6 +59,15 @@ learned Q, and (from episode 5) of the greedy policy in R + gamma^hold V(x') wit
 held dynamics and the learned V (9 values of u, each simulated for one hold): if the last
 fails too, V is what is wrong, not the model. Then V(q, 0) - V(0, 0) at q = -0.6 ... 0.6 rad
 and the actor's Omega(q, 0) there: the value and the policy across the upright.
+
+`holds`: training as `emrl train` does (the same seed, the same run: NumPy's BLAS held to one
+thread, as there; the other subcommands do not hold it, so their runs are not `emrl train`'s
+to the bit); after each episode, the
+evaluation's success fraction and, of its 31 rollouts, how many end held still (|qdot| < 0.05
+rad/s over the last 2 s), the angles they are held at and the torque that holds them there:
+whether a policy that fails the success test has lost the swing-up, or holds the pole a
+little off the upright, outside the test's 0.2 rad. With `--run` (repeatable), the same
+columns for each run folder's saved agent instead, no training.
 """
 
 import argparse
@@ -65,6 +76,7 @@ import pathlib
 import re
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 import suite
 from emrl import config as config_lib
@@ -73,6 +85,7 @@ from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from emrl.critic import fallen, quadrature_grid
 from suite import rollout
+from suite.common import wrap_angle
 from suite.controllers import AcrobotLQR
 
 from diagnose_acrobot import lookahead  # the script beside this one
@@ -81,6 +94,7 @@ _HORIZON = 300  # control steps of the oracle's returns
 _ORACLE_ROLLOUTS = 2048
 _EXTRA_STEPS = 100  # 1 s rollouts of --extra-starts
 _EXTRA_NOISE = 1.0  # N m, white noise on the deterministic actor in them
+_STILL = 0.05  # rad/s: `holds` counts a rollout held still if |qdot| stays below this
 
 
 def energy(folder: str) -> None:
@@ -274,6 +288,37 @@ def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
               + " ".join(f"{u:+4.1f}" for u in agent.actor.deterministic(line)), flush=True)
 
 
+@threadpool_limits.wrap(limits=1)  # as run.train: without it, another run (module doc)
+def holds(episodes: int, seed: int, overrides: dict[str, str], folders: list[str]) -> None:
+    eval_env = suite.load("pendulum", "swingup")
+    print(f"{'episode':>7} {'success':>7} {'hanging':>7} {'held still':>10}  at q (rad)"
+          f"{'':9} torque (N m)")
+    if folders:
+        for folder in folders:
+            loaded = run.load_agent(folder)
+            print(f"{loaded.episode:>7} {_held(eval_env, loaded.agent)}  {folder}")
+        return
+    _, rng, env, agent, _ = _pendulum_training(seed, overrides)
+    for number in range(1, episodes + 1):
+        agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
+        print(f"{number:>7} {_held(eval_env, agent)}", flush=True)
+
+
+def _held(eval_env, agent: Agent) -> str:
+    """`holds`' columns for the agent's deterministic policy: success, hanging, held still."""
+    qpos, qvel = evaluation.initial_states(eval_env, "pendulum")
+    out = rollout.batch_rollout(eval_env, agent.deterministic_policy, qpos, qvel,
+                                rollout.episode_steps(eval_env))
+    final = int(round(evaluation.FINAL_SECONDS / eval_env.control_timestep()))
+    success = evaluation.rollout_success("pendulum", out["qpos"], out["qvel"], final)
+    still = np.abs(out["qvel"][:, -final - 1:, 0]).max(axis=1) < _STILL
+    angles, torques = wrap_angle(out["qpos"][still, -1, 0]), out["actions"][still, -1, 0]
+    spread = (f"{angles.min():+.3f} .. {angles.max():+.3f}  {torques.min():+.2f} .. "
+              f"{torques.max():+.2f}" if still.any() else "-")
+    return (f"{success[1:].mean():>7.2f} {'yes' if success[0] else 'no':>7} "
+            f"{still.sum():>10}  {spread}")
+
+
 def milestones(folders: list[str]) -> None:
     runs = [path for folder in folders
             for path in sorted(pathlib.Path(folder).glob("runs/pendulum-swingup-softmax-*"))]
@@ -355,6 +400,12 @@ def main() -> None:
     upright_parser.add_argument("--episodes", type=int, default=14)
     upright_parser.add_argument("--seed", type=int, default=1)
     upright_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    holds_parser = commands.add_parser("holds")
+    holds_parser.add_argument("--episodes", type=int, default=18)
+    holds_parser.add_argument("--seed", type=int, default=0)
+    holds_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    holds_parser.add_argument("--run", action="append", default=[], metavar="RUN_FOLDER",
+                              help="report these saved agents instead of training")
     fit_parser = commands.add_parser("fit")
     fit_parser.add_argument("run")
     fit_parser.add_argument("--iterations", type=int, default=5)
@@ -366,6 +417,8 @@ def main() -> None:
             milestones(args.folders)
         elif args.command == "fit":
             fit(args.run, args.iterations)
+        elif args.command == "holds":
+            holds(args.episodes, args.seed, config_lib.parse_overrides(args.set), args.run)
         elif args.command == "upright":
             upright(args.episodes, args.seed, config_lib.parse_overrides(args.set))
         elif args.command == "oracle":
