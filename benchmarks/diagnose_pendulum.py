@@ -67,7 +67,9 @@ evaluation's success fraction and, of its 31 rollouts, how many end held still (
 rad/s over the last 2 s), the angles they are held at and the torque that holds them there:
 whether a policy that fails the success test has lost the swing-up, or holds the pole a
 little off the upright, outside the test's 0.2 rad. With `--run` (repeatable), the same
-columns for each run folder's saved agent instead, no training.
+columns for each run folder's saved agent instead, no training. Beside them, the actor's torque
+upright at rest, Omega(0, 0), and the critic's V at the median held angle q (at rest) less V
+upright: > 0 where the critic values the held angle above the top, which a true V does not.
 """
 
 import argparse
@@ -291,8 +293,8 @@ def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
 @threadpool_limits.wrap(limits=1)  # as run.train: without it, another run (module doc)
 def holds(episodes: int, seed: int, overrides: dict[str, str], folders: list[str]) -> None:
     eval_env = suite.load("pendulum", "swingup")
-    print(f"{'episode':>7} {'success':>7} {'hanging':>7} {'held still':>10}  at q (rad)"
-          f"{'':9} torque (N m)")
+    print(f"{'episode':>7} {'success':>7} {'hanging':>7} {'Omega(0, 0)':>11} {'held still':>10}"
+          f"  at q (rad){'':9} torque (N m){'':5} V(q, 0) - V(0, 0)")
     if folders:
         for folder in folders:
             loaded = run.load_agent(folder)
@@ -313,10 +315,15 @@ def _held(eval_env, agent: Agent) -> str:
     success = evaluation.rollout_success("pendulum", out["qpos"], out["qvel"], final)
     still = np.abs(out["qvel"][:, -final - 1:, 0]).max(axis=1) < _STILL
     angles, torques = wrap_angle(out["qpos"][still, -1, 0]), out["actions"][still, -1, 0]
-    spread = (f"{angles.min():+.3f} .. {angles.max():+.3f}  {torques.min():+.2f} .. "
-              f"{torques.max():+.2f}" if still.any() else "-")
+    upright = np.zeros((1, 2))
+    spread = "-"
+    if still.any():
+        held = np.array([[np.median(angles), 0.0]])
+        lift = agent.critic.value(held)[0] - agent.critic.value(upright)[0]
+        spread = (f"{angles.min():+.3f} .. {angles.max():+.3f}  {torques.min():+.2f} .. "
+                  f"{torques.max():+.2f}  {lift:+13.2f}")
     return (f"{success[1:].mean():>7.2f} {'yes' if success[0] else 'no':>7} "
-            f"{still.sum():>10}  {spread}")
+            f"{agent.actor.deterministic(upright)[0]:>+11.2f} {still.sum():>10}  {spread}")
 
 
 def milestones(folders: list[str]) -> None:
