@@ -60,16 +60,16 @@ held dynamics and the learned V (9 values of u, each simulated for one hold): if
 fails too, V is what is wrong, not the model. Then V(q, 0) - V(0, 0) at q = -0.6 ... 0.6 rad
 and the actor's Omega(q, 0) there: the value and the policy across the upright.
 
-`holds`: training as `emrl train` does (the same seed, the same run: NumPy's BLAS held to one
-thread, as there; the other subcommands do not hold it, so their runs are not `emrl train`'s
-to the bit); after each episode, the
-evaluation's success fraction and, of its 31 rollouts, how many end held still (|qdot| < 0.05
-rad/s over the last 2 s), the angles they are held at and the torque that holds them there:
-whether a policy that fails the success test has lost the swing-up, or holds the pole a
-little off the upright, outside the test's 0.2 rad. With `--run` (repeatable), the same
-columns for each run folder's saved agent instead, no training. Beside them, the actor's torque
-upright at rest, Omega(0, 0), and the critic's V at the median held angle q (at rest) less V
-upright: > 0 where the critic values the held angle above the top, which a true V does not.
+`holds`: training as `emrl train` does (the same seed, the same run: NumPy's BLAS is held to
+one thread, as there; the other subcommands do not hold it, so their runs are not `emrl
+train`'s to the bit). After each episode it prints the evaluation's success fraction and, of
+its 31 rollouts, how many end held still (|qdot| < 0.05 rad/s over the last 2 s), the angles
+they are held at and the torque that holds them there: whether a policy that fails the success
+test has lost the swing-up, or holds the pole a little off the upright, outside the test's 0.2
+rad. Beside them: the actor's torque upright at rest, Omega(0, 0), and the critic's V at the
+median held angle q (at rest) less V upright (> 0 where the critic values the held angle above
+the top, which V* does not). With `--run` (repeatable), the same columns for each run folder's
+saved agent instead, without training (`--set` is then unused).
 """
 
 import argparse
