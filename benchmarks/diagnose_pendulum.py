@@ -66,10 +66,11 @@ train`'s to the bit). After each episode it prints the evaluation's success frac
 its 31 rollouts, how many end held still (|qdot| < 0.05 rad/s over the last 2 s), the angles
 they are held at and the torque that holds them there: whether a policy that fails the success
 test has lost the swing-up, or holds the pole a little off the upright, outside the test's 0.2
-rad. Beside them: the actor's torque upright at rest, Omega(0, 0), and the critic's V at the
-median held angle q (at rest) less V upright (> 0 where the critic values the held angle above
-the top, which V* does not). With `--run` (repeatable), the same columns for each run folder's
-saved agent instead, without training (`--set` is then unused).
+rad. Beside them: the actor's torque upright at rest, Omega(0, 0); and at rest upright and at
+rest at the median held angle, the critic's V next to the deterministic policy's own discounted
+return from there (7 s, the discount of the config): how far V is off the value of the policy
+it is the critic of, at the top and where the pole is held. With `--run` (repeatable), the same
+columns for each run folder's saved agent instead, without training (`--set` is then unused).
 """
 
 import argparse
@@ -294,7 +295,7 @@ def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
 def holds(episodes: int, seed: int, overrides: dict[str, str], folders: list[str]) -> None:
     eval_env = suite.load("pendulum", "swingup")
     print(f"{'episode':>7} {'success':>7} {'hanging':>7} {'Omega(0, 0)':>11} {'held still':>10}"
-          f"  at q (rad){'':9} torque (N m){'':5} V(q, 0) - V(0, 0)")
+          f"  at q (rad){'':9} torque (N m)   upright: V, return   held: V, return")
     if folders:
         for folder in folders:
             loaded = run.load_agent(folder)
@@ -307,23 +308,29 @@ def holds(episodes: int, seed: int, overrides: dict[str, str], folders: list[str
 
 
 def _held(eval_env, agent: Agent) -> str:
-    """`holds`' columns for the agent's deterministic policy: success, hanging, held still."""
+    """`holds`' columns for the agent's deterministic policy: success, hanging, held still,
+    and V against the policy's own discounted return from rest upright and from rest at the
+    median held angle."""
     qpos, qvel = evaluation.initial_states(eval_env, "pendulum")
-    out = rollout.batch_rollout(eval_env, agent.deterministic_policy, qpos, qvel,
-                                rollout.episode_steps(eval_env))
+    steps = rollout.episode_steps(eval_env)
+    out = rollout.batch_rollout(eval_env, agent.deterministic_policy, qpos, qvel, steps)
     final = int(round(evaluation.FINAL_SECONDS / eval_env.control_timestep()))
     success = evaluation.rollout_success("pendulum", out["qpos"], out["qvel"], final)
     still = np.abs(out["qvel"][:, -final - 1:, 0]).max(axis=1) < _STILL
     angles, torques = wrap_angle(out["qpos"][still, -1, 0]), out["actions"][still, -1, 0]
     upright = np.zeros((1, 2))
-    spread = "-"
-    if still.any():
-        held = np.array([[np.median(angles), 0.0]])
-        lift = agent.critic.value(held)[0] - agent.critic.value(upright)[0]
-        spread = (f"{angles.min():+.3f} .. {angles.max():+.3f}  {torques.min():+.2f} .. "
-                  f"{torques.max():+.2f}  {lift:+13.2f}")
-    return (f"{success[1:].mean():>7.2f} {'yes' if success[0] else 'no':>7} "
-            f"{agent.actor.deterministic(upright)[0]:>+11.2f} {still.sum():>10}  {spread}")
+    columns = f"{agent.actor.deterministic(upright)[0]:>+11.2f} {still.sum():>10}  "
+    if not still.any():
+        return f"{success[1:].mean():>7.2f} {'yes' if success[0] else 'no':>7} {columns}-"
+    at_rest = np.array([[0.0, 0.0], [np.median(angles), 0.0]])  # upright, held
+    from_rest = rollout.batch_rollout(eval_env, agent.deterministic_policy, at_rest[:, :1],
+                                      at_rest[:, 1:], steps)
+    returns = from_rest["rewards"] @ agent.config.gamma ** np.arange(steps)
+    values = agent.critic.value(at_rest)
+    columns += (f"{angles.min():+.3f} .. {angles.max():+.3f}  {torques.min():+.2f} .. "
+                f"{torques.max():+.2f}  {values[0]:6.1f} {returns[0]:6.1f}  "
+                f"{values[1]:6.1f} {returns[1]:6.1f}")
+    return f"{success[1:].mean():>7.2f} {'yes' if success[0] else 'no':>7} {columns}"
 
 
 def milestones(folders: list[str]) -> None:
