@@ -38,6 +38,12 @@ class Episode:
                 "terminal": np.array(self.terminal)}
 
 
+def mirrored(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A trajectory's arrays (`Episode.arrays`) reflected through the upright: its states and
+    actions negated, the rest as it was (`AgentConfig.mirror`)."""
+    return {**data, **{key: -data[key] for key in ("states", "step_states", "actions")}}
+
+
 class Agent:
     """On-line EM actor-critic: a critic NGnet for Q and an NGnet actor."""
 
@@ -73,7 +79,8 @@ class Agent:
         """After an episode (its trajectories, one per start): critic replay with
         lambda-returns, then actor learning (III-D 2)."""
         data = [episode.arrays() for episode in episodes]
-        self.critic.replay(data, self.actor.deterministic, rng)
+        replayed = data + [mirrored(d) for d in data] if self.config.mirror else data
+        self.critic.replay(replayed, self.actor.deterministic, rng)
         diagnostics = critic_diagnostics(self.critic, data)
         if not self.critic.ready:  # nothing yet for the actor to learn from
             diagnostics["actor_weight_ess"] = float("nan")

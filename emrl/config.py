@@ -59,6 +59,10 @@ class AgentConfig:
     # greedy (20-27) 14.5 (125), 0.95; behaviour 13.5 (114), 1.00 / 13 (112), 0.99. Acrobot:
     # nothing balanced either way (docs/findings.md) [here]
     online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
+    mirror: bool = False  # the critic also replays each episode reflected through the
+    # upright (states and actions negated: the pendulum's and the acrobot's dynamics and
+    # rewards are symmetric under x -> -x, u -> -u), so its buffer, and the actor's states,
+    # hold both [here]
     value_gradient: bool = False  # the critic is emrl/value_gradient.py's, no NGnets: an
     # affine model of the held action and a linear dV/dx learned by DHP, about the upright;
     # between episodes only. On the acrobot the NGnet critics never gave a target the actor

@@ -716,3 +716,20 @@ def test_critic_diagnostics_pool_the_first_half_of_every_trajectory():
     assert diagnostics["critic_mc_rmse"] == pytest.approx(np.sqrt(np.mean((q - returns) ** 2)))
     alone = agent_module.critic_diagnostics(LinearCritic(), trajectories[:1])
     assert alone["critic_mc_rmse"] != pytest.approx(diagnostics["critic_mc_rmse"])
+
+
+def test_mirror_replays_each_trajectory_and_its_reflection_through_the_upright():
+    config, env, agent, rng = _pendulum_learner(0, mirror=True, replay_sweeps=1)
+    episodes = run.run_learning_episode(env, agent, rng)
+    agent.learn_episode(episodes, rng)
+    data = [episode.arrays() for episode in episodes]
+    reflected = agent_module.mirrored(data[0])
+    np.testing.assert_array_equal(reflected["states"], -data[0]["states"])
+    np.testing.assert_array_equal(reflected["actions"], -data[0]["actions"])
+    np.testing.assert_array_equal(reflected["rewards"], data[0]["rewards"])
+    steps = sum(d["actions"].size for d in data)
+    buffer = agent.critic.buffer
+    assert buffer.shape[0] == 2 * steps  # every decision transition, then its mirror image
+    np.testing.assert_array_equal(buffer[steps:, :3], -buffer[:steps, :3])  # x, u
+    np.testing.assert_array_equal(buffer[steps:, 3:5], buffer[:steps, 3:5])  # R, gamma^k
+    np.testing.assert_array_equal(buffer[steps:, 5:], -buffer[:steps, 5:])  # x'
