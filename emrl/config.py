@@ -67,7 +67,9 @@ class AgentConfig:
     # mean success over the last 10 of 40, all solved: seeds 20-27 8.5 (70), 0.99; 0-7 9
     # (78), 1.00; 68-99 (--seeds 32) 8.5 (294), 1.00, against 14 (107), 1.00; 13 (110),
     # 0.99; 12.5 (433), 0.99; policies hold the pole within 0.023 rad of the upright
-    # (docs/findings.md). Not yet run on the held-out seeds, so not yet the default [here]
+    # (docs/findings.md). Not yet run on the held-out seeds, so not yet the default.
+    # Acrobot (value-gradient critic), seeds 20-27: 18.5, 7/8 against 4.5, 8/8: not there
+    # [here]
     value_gradient: bool = False  # the critic is emrl/value_gradient.py's, no NGnets: an
     # affine model of the held action and a linear dV/dx learned by DHP, about the upright;
     # between episodes only. On the acrobot the NGnet critics never gave a target the actor
