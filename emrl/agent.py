@@ -77,7 +77,8 @@ class Agent:
     def learn_episode(self, episodes: list[Episode],
                       rng: np.random.Generator) -> dict[str, float]:
         """After an episode (its trajectories, one per start): critic replay with
-        lambda-returns, then actor learning (III-D 2)."""
+        lambda-returns (with `mirror`, of the trajectories and their reflections), then actor
+        learning (III-D 2)."""
         data = [episode.arrays() for episode in episodes]
         replayed = data + [mirrored(d) for d in data] if self.config.mirror else data
         self.critic.replay(replayed, self.actor.deterministic, rng)
