@@ -100,14 +100,22 @@ _EXTRA_NOISE = 1.0  # N m, white noise on the deterministic actor in them
 _STILL = 0.05  # rad/s: `holds` counts a rollout held still if |qdot| stays below this
 
 
-def energy(folder: str) -> None:
-    loaded = run.load_agent(folder)
-    policy = loaded.agent.deterministic_policy
-    env = suite.load("pendulum", "swingup")
+def _evaluation_rollouts(env, policy) -> tuple[np.ndarray, ...]:
+    """The policy's rollouts from the evaluation's 31 starts (hanging still first) as
+    `evaluation.evaluate` makes them: starts (qpos, qvel), the rollouts (`batch_rollout`'s
+    dict), each one's success and the success test's final steps."""
     qpos, qvel = evaluation.initial_states(env, "pendulum")
     out = rollout.batch_rollout(env, policy, qpos, qvel, rollout.episode_steps(env))
     final = int(round(evaluation.FINAL_SECONDS / env.control_timestep()))
     success = evaluation.rollout_success("pendulum", out["qpos"], out["qvel"], final)
+    return qpos, qvel, out, success, final
+
+
+def energy(folder: str) -> None:
+    loaded = run.load_agent(folder)
+    policy = loaded.agent.deterministic_policy
+    env = suite.load("pendulum", "swingup")
+    qpos, qvel, _, success, _ = _evaluation_rollouts(env, policy)
     start_energy = 0.5 * qvel[:, 0] ** 2 + 9.8 * (np.cos(qpos[:, 0]) - 1.0)
     print(f"{'q0':>6} {'qdot0':>6} {'energy J':>8}  outcome")
     for i in np.argsort(start_energy):
@@ -311,26 +319,23 @@ def _held(eval_env, agent: Agent) -> str:
     """`holds`' columns for the agent's deterministic policy: success, hanging, held still,
     and V against the policy's own discounted return from rest upright and from rest at the
     median held angle."""
-    qpos, qvel = evaluation.initial_states(eval_env, "pendulum")
-    steps = rollout.episode_steps(eval_env)
-    out = rollout.batch_rollout(eval_env, agent.deterministic_policy, qpos, qvel, steps)
-    final = int(round(evaluation.FINAL_SECONDS / eval_env.control_timestep()))
-    success = evaluation.rollout_success("pendulum", out["qpos"], out["qvel"], final)
+    _, _, out, success, final = _evaluation_rollouts(eval_env, agent.deterministic_policy)
     still = np.abs(out["qvel"][:, -final - 1:, 0]).max(axis=1) < _STILL
     angles, torques = wrap_angle(out["qpos"][still, -1, 0]), out["actions"][still, -1, 0]
     upright = np.zeros((1, 2))
-    columns = f"{agent.actor.deterministic(upright)[0]:>+11.2f} {still.sum():>10}  "
+    columns = (f"{success[1:].mean():>7.2f} {'yes' if success[0] else 'no':>7} "
+               f"{agent.actor.deterministic(upright)[0]:>+11.2f} {still.sum():>10}  ")
     if not still.any():
-        return f"{success[1:].mean():>7.2f} {'yes' if success[0] else 'no':>7} {columns}-"
+        return columns + "-"
+    steps = rollout.episode_steps(eval_env)
     at_rest = np.array([[0.0, 0.0], [np.median(angles), 0.0]])  # upright, held
     from_rest = rollout.batch_rollout(eval_env, agent.deterministic_policy, at_rest[:, :1],
                                       at_rest[:, 1:], steps)
     returns = from_rest["rewards"] @ agent.config.gamma ** np.arange(steps)
     values = agent.critic.value(at_rest)
-    columns += (f"{angles.min():+.3f} .. {angles.max():+.3f}  {torques.min():+.2f} .. "
-                f"{torques.max():+.2f}  {values[0]:6.1f} {returns[0]:6.1f}  "
-                f"{values[1]:6.1f} {returns[1]:6.1f}")
-    return f"{success[1:].mean():>7.2f} {'yes' if success[0] else 'no':>7} {columns}"
+    return columns + (f"{angles.min():+.3f} .. {angles.max():+.3f}  {torques.min():+.2f} .. "
+                      f"{torques.max():+.2f}  {values[0]:6.1f} {returns[0]:6.1f}  "
+                      f"{values[1]:6.1f} {returns[1]:6.1f}")
 
 
 def milestones(folders: list[str]) -> None:
