@@ -44,7 +44,10 @@ and the first after which both do (episodes to success): which condition comes l
 per variant (the runs' names without the seed, pooled over the folders given), the median and
 quartiles of episodes to success as `emrl reproduce` computes them, their sum, how many were
 solved, and how steady the runs end: the median success fraction after the last episode, how
-many end below 0.9, and the mean success fraction over the last 10 episodes.
+many end below 0.9, and the mean success fraction over the last 10 episodes; and how steady
+the hanging start is: after how many episodes from the first success on it fails, how many of
+those leave the pole at the bottom (a hanging return below 50), its mean success over the last
+10 episodes, and the median torque |Omega(pi, 0)| of the saved agents at hanging still.
 
 `fit`: how closely the saved actor's deterministic output follows its own target, the
 soft-max mean of the critic over the quadrature grid, at the critic's buffer states (the
@@ -98,6 +101,7 @@ _ORACLE_ROLLOUTS = 2048
 _EXTRA_STEPS = 100  # 1 s rollouts of --extra-starts
 _EXTRA_NOISE = 1.0  # N m, white noise on the deterministic actor in them
 _STILL = 0.05  # rad/s: `holds` counts a rollout held still if |qdot| stays below this
+_STUCK_RETURN = 50.0  # `milestones`: a hanging return below this left the pole at the bottom
 
 
 def _evaluation_rollouts(env, policy) -> tuple[np.ndarray, ...]:
@@ -353,14 +357,20 @@ def milestones(folders: list[str]) -> None:
 
         solved = run.episodes_to_success(rows)
         success = [row["success_fraction"] for row in rows]
+        since_solved = rows[solved - 1:] if solved else []
+        hanging = run.load_agent(path).agent.deterministic_policy(np.array([[-np.pi, 0.0]]))
         groups.setdefault(re.sub(r"-seed\d+$", "", path.name), []).append(
             (math.inf if solved is None else solved, len(rows) + 1, success[-1],
-             np.mean(success[-10:])))
+             np.mean(success[-10:]), np.mean([row["hanging_success"] for row in rows[-10:]]),
+             sum(not row["hanging_success"] for row in since_solved), len(since_solved),
+             sum(row["hanging_return"] < _STUCK_RETURN for row in since_solved),
+             abs(float(hanging[0, 0]))))
         print(f"{path.name:<60} {first(lambda r: r['success_fraction'] >= 0.9):>10} "
               f"{first(lambda r: r['hanging_success']):>8} "
               f"{'never' if solved is None else solved:>7}")
     for name, results in groups.items():
-        solved_at, never, final, last_ten = (np.array(column) for column in zip(*results))
+        (solved_at, never, final, last_ten, hanging_ten, hanging_fails, since, stuck,
+         push) = (np.array(column) for column in zip(*results))
         quartiles = [reproduce.order_statistic(list(solved_at), q) for q in (0.25, 0.5, 0.75)]
         median, q1, q3 = (reproduce.format_episodes(quartiles[k]) for k in (1, 0, 2))
         print(f"{name}: {len(results)} runs, episodes to success median {median} (IQR "
@@ -368,7 +378,11 @@ def milestones(folders: list[str]) -> None:
               f"budget + 1), solved {np.isfinite(solved_at).sum()} / "
               f"{len(results)}; success after the last episode: median {np.median(final):.2f},"
               f" {(final < 0.9).sum()} below 0.9; mean over the last 10 episodes "
-              f"{last_ten.mean():.2f}")
+              f"{last_ten.mean():.2f}; hanging still: from the first success on, failed after "
+              f"{hanging_fails.sum()} of {since.sum()} episodes, {stuck.sum()} of them with the "
+              f"pole left at the bottom (return < {_STUCK_RETURN:.0f}), mean success over the "
+              f"last 10 episodes {hanging_ten.mean():.3f}; |Omega| there after the last "
+              f"episode: median {np.median(push):.2f} N m")
 
 
 def fit(folder: str, iterations: int) -> None:

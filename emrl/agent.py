@@ -44,6 +44,40 @@ def mirrored(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {**data, **{key: -data[key] for key in ("states", "step_states", "actions")}}
 
 
+def within_angle(data: dict[str, np.ndarray], angle: float,
+                 hold: int) -> list[dict[str, np.ndarray]]:
+    """The parts of a trajectory (`Episode.arrays`, actions held `hold` steps) whose decision
+    states have the first angle within `angle` of the upright, each a trajectory of its own
+    (not terminal unless it ends with the trajectory's fall)."""
+    inside = np.abs(data["states"][:-1, 0]) <= angle
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(int), [0]])))
+    decisions, fine = data["actions"].size, data["step_rewards"].size
+    parts = []
+    for start, end in zip(edges[::2], edges[1::2]):
+        fine_start, fine_end = hold * start, hold * end if end < decisions else fine
+        parts.append({**{key: data[key][start:end]
+                         for key in ("actions", "log_densities", "rewards", "discounts")},
+                      "states": data["states"][start:end + 1],
+                      "step_states": data["step_states"][fine_start:fine_end + 1],
+                      "step_rewards": data["step_rewards"][fine_start:fine_end],
+                      "terminal": np.array(bool(data["terminal"]) and end == decisions)})
+    return parts
+
+
+def with_reflections(data: list[dict[str, np.ndarray]],
+                     config: AgentConfig) -> list[dict[str, np.ndarray]]:
+    """The trajectories the critic replays: `data`, then, with `mirror`, their reflections
+    (with `mirror_angle` < pi, of their parts within that angle of the upright only)."""
+    if not config.mirror:
+        return data
+    if config.mirror_angle < np.pi:
+        data_within = [part for d in data for part in within_angle(d, config.mirror_angle,
+                                                                   config.hold)]
+    else:
+        data_within = data
+    return data + [mirrored(d) for d in data_within]
+
+
 class Agent:
     """On-line EM actor-critic: a critic NGnet for Q and an NGnet actor."""
 
@@ -80,8 +114,7 @@ class Agent:
         lambda-returns (with `mirror`, of the trajectories and their reflections), then actor
         learning (III-D 2)."""
         data = [episode.arrays() for episode in episodes]
-        replayed = data + [mirrored(d) for d in data] if self.config.mirror else data
-        self.critic.replay(replayed, self.actor.deterministic, rng)
+        self.critic.replay(with_reflections(data, self.config), self.actor.deterministic, rng)
         diagnostics = critic_diagnostics(self.critic, data)
         if not self.critic.ready:  # nothing yet for the actor to learn from
             diagnostics["actor_weight_ess"] = float("nan")

@@ -66,10 +66,19 @@ class AgentConfig:
     # --actors softmax --no-figures --set mirror=true), median episodes to success (sum),
     # mean success over the last 10 of 40, all solved: seeds 20-27 8.5 (70), 0.99; 0-7 9
     # (78), 1.00; 68-99 (--seeds 32) 8.5 (294), 1.00, against 14 (107), 1.00; 13 (110),
-    # 0.99; 12.5 (433), 0.99; policies hold the pole within 0.023 rad of the upright
-    # (docs/findings.md). Not yet run on the held-out seeds, so not yet the default.
-    # Acrobot (value-gradient critic), seeds 20-27: 18.5, 7/8 against 4.5, 8/8: not there
-    # [here]
+    # 0.99; 12.5 (433), 0.99; policies hold the pole within 0.023 rad of the upright. But
+    # hanging still is symmetric too: the policy pushes there with a median 0.7-1.1 N m
+    # against 3.2-4.1, and once solved fails the hanging start after 132 of 1526 episodes,
+    # 44 of them leaving the pole at the bottom, against 89 of 1318, none (python
+    # benchmarks/diagnose_pendulum.py milestones). Not the default (docs/findings.md).
+    # Acrobot (value-gradient critic), seeds 20-27: 18.5, 7/8 against 4.5, 8/8 [here]
+    mirror_angle: float = 3.1416  # with `mirror`: only the parts of trajectories whose
+    # decision states are within this angle (rad; the first angle) of the upright are
+    # reflected, so that near the bottom the data stay the learner's own; >= pi: all. 1.5708
+    # on the pendulum's 48 tuning seeds (20-27, 0-7, 68-99): median 11 (sum 557), 48/48,
+    # pushes 3.9 N m at hanging still, but fails it after 143 of 1411 episodes once solved
+    # (7 at the bottom), against the default's 13 (650) and 89 of 1318; 0.5 (seeds 20-27):
+    # 13.5 (101), 8/8 (docs/findings.md) [here]
     value_gradient: bool = False  # the critic is emrl/value_gradient.py's, no NGnets: an
     # affine model of the held action and a linear dV/dx learned by DHP, about the upright;
     # between episodes only. On the acrobot the NGnet critics never gave a target the actor
@@ -302,6 +311,7 @@ class AgentConfig:
             "value_gradient_rounds": isinstance(self.value_gradient_rounds, int)
             and self.value_gradient_rounds >= 1,
             "value_gradient_angle": self.value_gradient_angle > 0,
+            "mirror_angle": self.mirror_angle > 0,
             "state_scale": len(self.state_scale) > 0 and all(s > 0 for s in self.state_scale),
         }
         for name, ok in checks.items():

@@ -4,7 +4,8 @@ The behaviour policy is the pendulum's reference controller (energy pumping, LQR
 top) plus Gaussian noise of std `BEHAVIOUR_NOISE` N m, each noisy action held for the
 variant's `hold` steps; episodes start from the task's default distribution (near upright).
 The critic learns from these episodes only, as it would in training (on-line (13) and/or
-replay). After each episode it is compared with Monte-Carlo Q of the same policy:
+replay; with `mirror`, the replay also takes their reflections through the upright). After
+each episode it is compared with Monte-Carlo Q of the same policy:
   - at test pairs (x, u): x from visited states, u ~ U(-umax, umax); Q_MC(x, u) = the mean
     discounted return of `MC_ROLLOUTS` rollouts that hold u, then follow the policy;
   - at test states, the slope in u: Q(x, +umax/2) - Q(x, -umax/2), against the Monte-Carlo
@@ -23,6 +24,7 @@ import dataclasses
 import numpy as np
 
 import suite
+from emrl.agent import with_reflections
 from emrl.config import AgentConfig, default_config, with_overrides
 from emrl.critic import Critic
 from emrl.run import run_episode
@@ -248,7 +250,8 @@ def evaluate_variant(config: AgentConfig, episodes: int, n_pairs: int = 40, n_st
     scores = []
     for _ in range(episodes):
         episode = run_episode(env, learner, behaviour_rng)
-        learner.critic.replay([episode.arrays()], learner.omega, rng)
+        learner.critic.replay(with_reflections([episode.arrays()], config),
+                              learner.omega, rng)
         scores.append(score(learner.critic, tests, learner.umax))
         if len(scores) in decompose:
             scores[-1].update(decompose_slope(learner.critic, tests, env, learner.reference,

@@ -733,3 +733,24 @@ def test_mirror_replays_each_trajectory_and_its_reflection_through_the_upright()
     np.testing.assert_array_equal(buffer[steps:, :3], -buffer[:steps, :3])  # x, u
     np.testing.assert_array_equal(buffer[steps:, 3:5], buffer[:steps, 3:5])  # R, gamma^k
     np.testing.assert_array_equal(buffer[steps:, 5:], -buffer[:steps, 5:])  # x'
+
+
+def test_mirror_angle_reflects_only_the_parts_of_trajectories_near_the_upright():
+    config, env, agent, rng = _pendulum_learner(0, mirror=True, mirror_angle=np.pi / 2,
+                                                replay_sweeps=1)
+    episodes = run.run_learning_episode(env, agent, rng)
+    agent.learn_episode(episodes, rng)
+    data = [episode.arrays() for episode in episodes]
+    steps = sum(d["actions"].size for d in data)
+    buffer = agent.critic.buffer
+    own, reflected = buffer[:steps], buffer[steps:]
+    near = own[np.abs(own[:, 0]) <= np.pi / 2]
+    assert 0 < near.shape[0] < steps  # the episode went below the horizontal and above it
+    np.testing.assert_array_equal(reflected[:, :3], -near[:, :3])  # x, u
+    np.testing.assert_array_equal(reflected[:, 3:5], near[:, 3:5])  # R, gamma^k
+    np.testing.assert_array_equal(reflected[:, 5:], -near[:, 5:])  # x'
+    for part in agent_module.within_angle(data[0], np.pi / 2, config.hold):
+        assert part["step_states"].shape[0] == part["step_rewards"].size + 1
+        np.testing.assert_array_equal(part["step_states"][[0, -1]], part["states"][[0, -1]])
+    with pytest.raises(ValueError, match="mirror_angle"):
+        dataclasses.replace(config, mirror_angle=0.0)
