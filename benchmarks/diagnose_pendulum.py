@@ -71,8 +71,10 @@ they are held at and the torque that holds them there: whether a policy that fai
 test has lost the swing-up, or holds the pole a little off the upright, outside the test's 0.2
 rad. Beside them: the actor's torque upright at rest, Omega(0, 0); and at rest upright and at
 rest at the median held angle, the critic's V next to the deterministic policy's own discounted
-return from there (7 s, the discount of the config): how far V is off the value of the policy
-it is the critic of, at the top and where the pole is held. With `--run` (repeatable), the same
+return from there (7 s, the discount of the config), and the mean return of 32 rollouts of the
+stochastic actor as it acts in training (each draw held `hold` steps): how far V is off the
+value of the deterministic policy and of the exploring one it learns from, at the top and
+where the pole is held. With `--run` (repeatable), the same
 columns for each run folder's saved agent instead, without training (`--set` is then unused).
 """
 
@@ -101,6 +103,7 @@ _ORACLE_ROLLOUTS = 2048
 _EXTRA_STEPS = 100  # 1 s rollouts of --extra-starts
 _EXTRA_NOISE = 1.0  # N m, white noise on the deterministic actor in them
 _STILL = 0.05  # rad/s: `holds` counts a rollout held still if |qdot| stays below this
+_EXPLORING_ROLLOUTS = 32  # `holds`: rollouts of the stochastic actor from each rest state
 _STUCK_RETURN = 50.0  # `milestones`: a hanging return below this left the pole at the bottom
 
 
@@ -307,7 +310,8 @@ def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
 def holds(episodes: int, seed: int, overrides: dict[str, str], folders: list[str]) -> None:
     eval_env = suite.load("pendulum", "swingup")
     print(f"{'episode':>7} {'success':>7} {'hanging':>7} {'Omega(0, 0)':>11} {'held still':>10}"
-          f"  at q (rad){'':9} torque (N m)   upright: V, return   held: V, return")
+          f"  at q (rad){'':9} torque (N m)   upright: V, return, exploring   held: V, "
+          f"return, exploring")
     if folders:
         for folder in folders:
             loaded = run.load_agent(folder)
@@ -332,14 +336,36 @@ def _held(eval_env, agent: Agent) -> str:
     if not still.any():
         return columns + "-"
     steps = rollout.episode_steps(eval_env)
+    discounts = agent.config.gamma ** np.arange(steps)
     at_rest = np.array([[0.0, 0.0], [np.median(angles), 0.0]])  # upright, held
     from_rest = rollout.batch_rollout(eval_env, agent.deterministic_policy, at_rest[:, :1],
                                       at_rest[:, 1:], steps)
-    returns = from_rest["rewards"] @ agent.config.gamma ** np.arange(steps)
+    returns = from_rest["rewards"] @ discounts
+    exploring_starts = np.repeat(at_rest, _EXPLORING_ROLLOUTS, axis=0)
+    exploring = rollout.batch_rollout(eval_env, _exploring_policy(agent), exploring_starts[:, :1],
+                                      exploring_starts[:, 1:], steps)
+    explored = (exploring["rewards"] @ discounts).reshape(2, -1).mean(axis=1)
     values = agent.critic.value(at_rest)
     return columns + (f"{angles.min():+.3f} .. {angles.max():+.3f}  {torques.min():+.2f} .. "
-                      f"{torques.max():+.2f}  {values[0]:6.1f} {returns[0]:6.1f}  "
-                      f"{values[1]:6.1f} {returns[1]:6.1f}")
+                      f"{torques.max():+.2f}  " + "  ".join(
+                          f"{values[k]:6.1f} {returns[k]:6.1f} {explored[k]:6.1f}"
+                          for k in range(2)))
+
+
+def _exploring_policy(agent: Agent):
+    """The stochastic actor as it acts in training, for `batch_rollout`: every `hold` steps
+    u ~ P(u|x), clipped, then held; its draws from a generator of its own, so that `holds`
+    trains as `emrl train` does."""
+    rng, clock = np.random.default_rng(0), {"step": 0}
+
+    def policy(observations):
+        if clock["step"] % agent.config.hold == 0:
+            u = agent.actor.net.sample(agent.actor.features(observations), rng)
+            clock["u"] = np.clip(u, -agent.torque_limit, agent.torque_limit)
+        clock["step"] += 1
+        return clock["u"]
+
+    return policy
 
 
 def milestones(folders: list[str]) -> None:
