@@ -78,7 +78,8 @@ class AgentConfig:
     # on the pendulum's 48 tuning seeds (20-27, 0-7, 68-99): median 11 (sum 557), 48/48,
     # pushes 3.9 N m at hanging still, but fails it after 143 of 1411 episodes once solved
     # (7 at the bottom), against the default's 13 (650) and 89 of 1318; 0.5 (seeds 20-27):
-    # 13.5 (101), 8/8 (docs/findings.md) [here]
+    # 13.5 (101), 8/8; 2.64 (seeds 20-27, 0-7): 10.5 (181), 16/16, none at the bottom, but
+    # a last-10 hanging success of 0.919 against 0.963 (docs/findings.md) [here]
     value_gradient: bool = False  # the critic is emrl/value_gradient.py's, no NGnets: an
     # affine model of the held action and a linear dV/dx learned by DHP, about the upright;
     # between episodes only. On the acrobot the NGnet critics never gave a target the actor
