@@ -12,8 +12,8 @@
                                           [--run RUN_FOLDER ...]
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
-start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome,
-and the actor's torque at rest hanging.
+start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome
+and its angle and velocity at the end of the 7 s, and the actor's torque at rest hanging.
 
 `oracle`: the soft-max actor learning as in training, but with the learned critic replaced by
 Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then follow it for
@@ -122,12 +122,13 @@ def energy(folder: str) -> None:
     loaded = run.load_agent(folder)
     policy = loaded.agent.deterministic_policy
     env = suite.load("pendulum", "swingup")
-    qpos, qvel, _, success, _ = _evaluation_rollouts(env, policy)
+    qpos, qvel, out, success, _ = _evaluation_rollouts(env, policy)
     start_energy = 0.5 * qvel[:, 0] ** 2 + 9.8 * (np.cos(qpos[:, 0]) - 1.0)
-    print(f"{'q0':>6} {'qdot0':>6} {'energy J':>8}  outcome")
+    end_q, end_qdot = wrap_angle(out["qpos"][:, -1, 0]), out["qvel"][:, -1, 0]
+    print(f"{'q0':>6} {'qdot0':>6} {'energy J':>8}  {'outcome':<7}  q, qdot at the end")
     for i in np.argsort(start_energy):
         print(f"{qpos[i, 0]:>6.2f} {qvel[i, 0]:>6.2f} {start_energy[i]:>8.1f}  "
-              f"{'success' if success[i] else 'fail'}")
+              f"{'success' if success[i] else 'fail':<7}  {end_q[i]:+.2f} {end_qdot[i]:+.2f}")
     print(f"torque at rest hanging: {policy(np.array([[-np.pi, 0.0]]))[0, 0]:.4f} N m")
 
 
