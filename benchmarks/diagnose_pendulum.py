@@ -13,7 +13,9 @@
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
 start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome
-and its angle and velocity at the end of the 7 s, and the actor's torque at rest hanging.
+and its angle and velocity at the end of the 7 s, and the actor's torque at rest hanging; if
+the pole comes to rest off the top from hanging still, the torque there and its slope in
+qdot (negative: the policy brakes, so the rest point attracts).
 
 `oracle`: the soft-max actor learning as in training, but with the learned critic replaced by
 Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then follow it for
@@ -105,6 +107,7 @@ _EXTRA_NOISE = 1.0  # N m, white noise on the deterministic actor in them
 _STILL = 0.05  # rad/s: `holds` counts a rollout held still if |qdot| stays below this
 _EXPLORING_ROLLOUTS = 32  # `holds`: rollouts of the stochastic actor from each rest state
 _STUCK_RETURN = 50.0  # `milestones`: a hanging return below this left the pole at the bottom
+_SLOPE_STEP = 0.1  # rad/s: `energy`'s central difference of the torque in qdot
 
 
 def _evaluation_rollouts(env, policy) -> tuple[np.ndarray, ...]:
@@ -130,6 +133,12 @@ def energy(folder: str) -> None:
         print(f"{qpos[i, 0]:>6.2f} {qvel[i, 0]:>6.2f} {start_energy[i]:>8.1f}  "
               f"{'success' if success[i] else 'fail':<7}  {end_q[i]:+.2f} {end_qdot[i]:+.2f}")
     print(f"torque at rest hanging: {policy(np.array([[-np.pi, 0.0]]))[0, 0]:.4f} N m")
+    if not success[0] and abs(end_qdot[0]) < _STILL:  # the pole came to rest off the top
+        slope = (policy(np.array([[end_q[0], _SLOPE_STEP]]))[0, 0]
+                 - policy(np.array([[end_q[0], -_SLOPE_STEP]]))[0, 0]) / (2 * _SLOPE_STEP)
+        print(f"from hanging still the pole rests at q = {end_q[0]:+.2f}: there the torque is "
+              f"{policy(np.array([[end_q[0], 0.0]]))[0, 0]:+.2f} N m and its slope in qdot "
+              f"{slope:+.2f} N m s/rad (< 0: the policy brakes about the rest point)")
 
 
 def held_q(env, states: np.ndarray, grid: np.ndarray, hold: int, gamma: float, follow,
