@@ -1,6 +1,6 @@
 """Why a pendulum run fails: success by initial energy, and the actor with an oracle critic.
 
-    python benchmarks/diagnose_pendulum.py energy RUN_FOLDER
+    python benchmarks/diagnose_pendulum.py energy RUN_FOLDER [--at ANGLE]
     python benchmarks/diagnose_pendulum.py oracle [--episodes 12] [--seed 0] [--set K=V ...]
                                           [--task acrobot/balance] [--follow lqr]
                                           [--extra-starts N]
@@ -14,8 +14,11 @@
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
 start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome
 and its angle and velocity at the end of the 7 s, and the actor's torque at rest hanging; if
-the pole comes to rest off the top from hanging still, the torque there and its slope in
-qdot (negative: the policy brakes, so the rest point attracts).
+the pole comes to rest off the top from hanging still, the torque there, the soft-max target
+the actor is fitted to and V, each with its slope in qdot (a torque falling with qdot
+brakes, so the rest point attracts: the actor's doing, or already its target's); `--at
+ANGLE` prints those lines at rest at that angle whatever the rollouts do (another run's
+rest point, say).
 
 `oracle`: the soft-max actor learning as in training, but with the learned critic replaced by
 Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then follow it for
@@ -121,7 +124,7 @@ def _evaluation_rollouts(env, policy) -> tuple[np.ndarray, ...]:
     return qpos, qvel, out, success, final
 
 
-def energy(folder: str) -> None:
+def energy(folder: str, at: float | None = None) -> None:
     loaded = run.load_agent(folder)
     policy = loaded.agent.deterministic_policy
     env = suite.load("pendulum", "swingup")
@@ -133,12 +136,29 @@ def energy(folder: str) -> None:
         print(f"{qpos[i, 0]:>6.2f} {qvel[i, 0]:>6.2f} {start_energy[i]:>8.1f}  "
               f"{'success' if success[i] else 'fail':<7}  {end_q[i]:+.2f} {end_qdot[i]:+.2f}")
     print(f"torque at rest hanging: {policy(np.array([[-np.pi, 0.0]]))[0, 0]:.4f} N m")
-    if not success[0] and abs(end_qdot[0]) < _STILL:  # the pole came to rest off the top
-        slope = (policy(np.array([[end_q[0], _SLOPE_STEP]]))[0, 0]
-                 - policy(np.array([[end_q[0], -_SLOPE_STEP]]))[0, 0]) / (2 * _SLOPE_STEP)
-        print(f"from hanging still the pole rests at q = {end_q[0]:+.2f}: there the torque is "
-              f"{policy(np.array([[end_q[0], 0.0]]))[0, 0]:+.2f} N m and its slope in qdot "
-              f"{slope:+.2f} N m s/rad (< 0: the policy brakes about the rest point)")
+    if at is not None:
+        _rest_point(loaded.agent, at, "the angle asked for")
+    elif not success[0] and abs(end_qdot[0]) < _STILL:  # the pole came to rest off the top
+        _rest_point(loaded.agent, end_q[0], "where the pole rests from hanging still")
+
+
+def _rest_point(agent, angle: float, why: str) -> None:
+    """`energy`'s lines on a rest point at `angle`: the actor's torque and, for the soft-max
+    actor, its target's mean (the critic's soft-max over the grid of u) and V there, each with
+    its slope in qdot by central differences."""
+    states = np.array([[angle, -_SLOPE_STEP], [angle, 0.0], [angle, _SLOPE_STEP]])
+
+    def report(name: str, values: np.ndarray, unit: str) -> None:
+        slope = (values[2] - values[0]) / (2 * _SLOPE_STEP)
+        print(f"  {name:<32} {values[1]:+7.2f} {unit:<4}  slope in qdot {slope:+.2f}")
+
+    print(f"at rest at q = {angle:+.2f} ({why}); a torque falling with qdot brakes, so a rest "
+          f"point there attracts:")
+    report("actor's torque", agent.deterministic_policy(states)[:, 0], "N m")
+    if isinstance(agent.actor, SoftmaxActor):
+        grid, pi = agent.actor.target_policy(states, agent.critic)
+        report("its target (soft-max mean)", pi @ grid, "N m")
+    report("V", agent.value(states), "")
 
 
 def held_q(env, states: np.ndarray, grid: np.ndarray, hold: int, gamma: float, follow,
@@ -448,6 +468,8 @@ def main() -> None:
     commands = parser.add_subparsers(dest="command", required=True)
     energy_parser = commands.add_parser("energy")
     energy_parser.add_argument("run")
+    energy_parser.add_argument("--at", type=float, metavar="ANGLE",
+                               help="the torque, its target and V at rest at this angle")
     oracle_parser = commands.add_parser("oracle")
     oracle_parser.add_argument("--episodes", type=int, default=12)
     oracle_parser.add_argument("--seed", type=int, default=0)
@@ -481,7 +503,7 @@ def main() -> None:
     args = parser.parse_args()
     try:
         if args.command == "energy":
-            energy(args.run)
+            energy(args.run, args.at)
         elif args.command == "milestones":
             milestones(args.folders)
         elif args.command == "fit":
