@@ -16,7 +16,9 @@ start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with
 and its angle and velocity at the end of the 7 s, and the actor's torque at rest hanging; if
 the pole comes to rest off the top from hanging still, the torque there, the soft-max target
 the actor is fitted to and V, each with its slope in qdot (a torque falling with qdot
-brakes, so the rest point attracts: the actor's doing, or already its target's); `--at
+brakes, so the rest point attracts: the actor's doing, or already its target's), and the
+same target and V by Monte Carlo of the actor (as `oracle`'s, 3 s; V of the deterministic
+actor, where the critic's is of the exploring one); `--at
 ANGLE` prints those lines at rest at that angle whatever the rollouts do (another run's
 rest point, say).
 
@@ -137,15 +139,16 @@ def energy(folder: str, at: float | None = None) -> None:
               f"{'success' if success[i] else 'fail':<7}  {end_q[i]:+.2f} {end_qdot[i]:+.2f}")
     print(f"torque at rest hanging: {policy(np.array([[-np.pi, 0.0]]))[0, 0]:.4f} N m")
     if at is not None:
-        _rest_point(loaded.agent, at, "the angle asked for")
+        _rest_point(loaded.agent, env, at, "the angle asked for")
     elif not success[0] and abs(end_qdot[0]) < _STILL:  # the pole came to rest off the top
-        _rest_point(loaded.agent, end_q[0], "where the pole rests from hanging still")
+        _rest_point(loaded.agent, env, end_q[0], "where the pole rests from hanging still")
 
 
-def _rest_point(agent, angle: float, why: str) -> None:
+def _rest_point(agent, env, angle: float, why: str) -> None:
     """`energy`'s lines on a rest point at `angle`: the actor's torque and, for the soft-max
     actor, its target's mean (the critic's soft-max over the grid of u) and V there, each with
-    its slope in qdot by central differences."""
+    its slope in qdot by central differences; then the same target and V by Monte Carlo (u
+    held, then the deterministic actor for `_HORIZON` steps: `OracleCritic`)."""
     states = np.array([[angle, -_SLOPE_STEP], [angle, 0.0], [angle, _SLOPE_STEP]])
 
     def report(name: str, values: np.ndarray, unit: str) -> None:
@@ -159,6 +162,11 @@ def _rest_point(agent, angle: float, why: str) -> None:
         grid, pi = agent.actor.target_policy(states, agent.critic)
         report("its target (soft-max mean)", pi @ grid, "N m")
     report("V", agent.value(states), "")
+    if isinstance(agent.actor, SoftmaxActor):
+        grid, pi = agent.actor.target_policy(states, OracleCritic(agent, env))
+        report("target from Monte-Carlo Q", pi @ grid, "N m")
+    report("Monte-Carlo V of the actor", held_q(env, states, np.zeros(1), 0, agent.config.gamma,
+                                                 agent.deterministic_policy)[:, 0], "")
 
 
 def held_q(env, states: np.ndarray, grid: np.ndarray, hold: int, gamma: float, follow,
