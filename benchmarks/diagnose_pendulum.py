@@ -17,8 +17,8 @@ and its angle and velocity at the end of the 7 s, and the actor's torque at rest
 the pole comes to rest off the top from hanging still, the torque there, the soft-max target
 the actor is fitted to and V, each with its slope in qdot (a torque falling with qdot
 brakes, so the rest point attracts: the actor's doing, or already its target's), and the
-same target and V by Monte Carlo of the actor (as `oracle`'s, 3 s; V of the deterministic
-actor, where the critic's is of the exploring one); `--at
+same target by Monte Carlo of the actor (as `oracle`'s, 3 s) and the discounted returns of
+the deterministic and the exploring actor (V's is the exploring one's) over 7 s; `--at
 ANGLE` prints those lines at rest at that angle whatever the rollouts do (another run's
 rest point, say).
 
@@ -148,7 +148,9 @@ def _rest_point(agent, env, angle: float, why: str) -> None:
     """`energy`'s lines on a rest point at `angle`: the actor's torque and, for the soft-max
     actor, its target's mean (the critic's soft-max over the grid of u) and V there, each with
     its slope in qdot by central differences; then the same target and V by Monte Carlo (u
-    held, then the deterministic actor for `_HORIZON` steps: `OracleCritic`)."""
+    held, then the deterministic actor for `_HORIZON` steps: `OracleCritic`), and the
+    discounted returns over an episode (7 s) of the deterministic actor and, the mean of
+    `_EXPLORING_ROLLOUTS`, of the exploring one (whose value V learns)."""
     states = np.array([[angle, -_SLOPE_STEP], [angle, 0.0], [angle, _SLOPE_STEP]])
 
     def report(name: str, values: np.ndarray, unit: str) -> None:
@@ -165,8 +167,16 @@ def _rest_point(agent, env, angle: float, why: str) -> None:
     if isinstance(agent.actor, SoftmaxActor):
         grid, pi = agent.actor.target_policy(states, OracleCritic(agent, env))
         report("target from Monte-Carlo Q", pi @ grid, "N m")
-    report("Monte-Carlo V of the actor", held_q(env, states, np.zeros(1), 0, agent.config.gamma,
-                                                 agent.deterministic_policy)[:, 0], "")
+    steps = rollout.episode_steps(env)
+    discounts = agent.config.gamma ** np.arange(steps)
+    deterministic = rollout.batch_rollout(env, agent.deterministic_policy, states[:, :1],
+                                          states[:, 1:], steps)
+    report("return of the actor", deterministic["rewards"] @ discounts, "")
+    starts = np.repeat(states, _EXPLORING_ROLLOUTS, axis=0)
+    exploring = rollout.batch_rollout(env, _exploring_policy(agent), starts[:, :1], starts[:, 1:],
+                                      steps)
+    report("return of the exploring actor",
+           (exploring["rewards"] @ discounts).reshape(len(states), -1).mean(axis=1), "")
 
 
 def held_q(env, states: np.ndarray, grid: np.ndarray, hold: int, gamma: float, follow,
