@@ -13,14 +13,14 @@
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
 start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome
-and its angle and velocity at the end of the 7 s, and the actor's torque at rest hanging; if
-the pole comes to rest off the top from hanging still, the torque there, the soft-max target
-the actor is fitted to and V, each with its slope in qdot (a torque falling with qdot
-brakes, so the rest point attracts: the actor's doing, or already its target's), and the
-same target by Monte Carlo of the actor (as `oracle`'s, 3 s) and the discounted returns of
-the deterministic and the exploring actor (V's is the exploring one's) over 7 s; `--at
-ANGLE` prints those lines at rest at that angle whatever the rollouts do (another run's
-rest point, say).
+and its angle and velocity at the end of the 7 s, and the actor's torque at rest hanging.
+If the pole comes to rest off the top from hanging still, then at that rest point, each with
+its slope in qdot (a torque falling with qdot brakes, so the rest point attracts): the
+actor's torque; the soft-max target it is fitted to; V; the same target through the true
+dynamics and V (the model's fault or V's?); the target from Monte-Carlo Q of the actor (as
+`oracle`'s, 3 s); and the discounted 7 s returns of the deterministic and the exploring
+actor (V's is the exploring one's). `--at ANGLE` prints those at rest at that angle whatever
+the rollouts do (another run's rest point, say).
 
 `oracle`: the soft-max actor learning as in training, but with the learned critic replaced by
 Monte-Carlo Q of the current deterministic actor (hold u for `hold` steps, then follow it for
@@ -98,12 +98,12 @@ from emrl import config as config_lib
 from emrl import evaluation, reproduce, run
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
-from emrl.critic import fallen, quadrature_grid
+from emrl.critic import fallen, quadrature_grid, softmax_policy
 from suite import rollout
 from suite.common import wrap_angle
 from suite.controllers import AcrobotLQR
 
-from diagnose_acrobot import lookahead  # the script beside this one
+from diagnose_acrobot import held_outcomes, lookahead  # the script beside this one
 
 _HORIZON = 300  # control steps of the oracle's returns
 _ORACLE_ROLLOUTS = 2048
@@ -147,7 +147,8 @@ def energy(folder: str, at: float | None = None) -> None:
 def _rest_point(agent, env, angle: float, why: str) -> None:
     """`energy`'s lines on a rest point at `angle`: the actor's torque and, for the soft-max
     actor, its target's mean (the critic's soft-max over the grid of u) and V there, each with
-    its slope in qdot by central differences; then the same target and V by Monte Carlo (u
+    its slope in qdot by central differences; the target with the true outcome of each held u
+    in place of the critic's model (R + gamma^hold V(x')); the target by Monte Carlo (u
     held, then the deterministic actor for `_HORIZON` steps: `OracleCritic`), and the
     discounted returns over an episode (7 s) of the deterministic actor and, the mean of
     `_EXPLORING_ROLLOUTS`, of the exploring one (whose value V learns)."""
@@ -165,6 +166,11 @@ def _rest_point(agent, env, angle: float, why: str) -> None:
         report("its target (soft-max mean)", pi @ grid, "N m")
     report("V", agent.value(states), "")
     if isinstance(agent.actor, SoftmaxActor):
+        cfg = agent.config
+        reward, following = held_outcomes(env, states, grid, cfg.hold, cfg.gamma)
+        q = reward + cfg.gamma ** cfg.hold * agent.value(following.reshape(-1, 2)).reshape(
+            reward.shape)
+        report("target, true dynamics and V", softmax_policy(q, cfg.temperature) @ grid, "N m")
         grid, pi = agent.actor.target_policy(states, OracleCritic(agent, env))
         report("target from Monte-Carlo Q", pi @ grid, "N m")
     steps = rollout.episode_steps(env)
