@@ -7,6 +7,7 @@
     python benchmarks/diagnose_pendulum.py critic [--episodes 30] [--seed 0] [--set K=V ...]
     python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER [REPRODUCE_FOLDER ...]
     python benchmarks/diagnose_pendulum.py fit RUN_FOLDER [--iterations 5]
+    python benchmarks/diagnose_pendulum.py replay RUN_FOLDER --at ANGLE
     python benchmarks/diagnose_pendulum.py upright [--episodes 14] [--seed 1] [--set K=V ...]
     python benchmarks/diagnose_pendulum.py holds [--episodes 18] [--seed 0] [--set K=V ...]
                                           [--run RUN_FOLDER ...]
@@ -63,6 +64,14 @@ amplitude), and the actor's exploration (the mean of sigma_i weighted by P(i|x))
 the same network started afresh and fitted to the target means by `--iterations` batch EM
 iterations: what the network could represent.
 
+`replay`: the next learning episode of a run folder written by `emrl train` (its generators
+restored, so the episode is the one the run would have had), then the critic's replay after
+it as in training and with one part of it left out in turn: V's passes over the episode's
+own control steps (`replay_sweeps=0`), V's passes over the buffer (`value_replay=0`), and
+the episode's reflections (with `mirror`); for each, V at rest at ANGLE and its slope in
+qdot there, beside V before the episode: which part of the replay moved V there. Also the
+episode's start, return and first turning points.
+
 `upright`: training as usual; after each episode, from every third evaluation start (11 of
 31, hanging still first), the success fraction of the actor, of the greedy policy in the
 learned Q, and (from episode 5) of the greedy policy in R + gamma^hold V(x') with the true
@@ -86,6 +95,8 @@ columns for each run folder's saved agent instead, without training (`--set` is 
 """
 
 import argparse
+import dataclasses
+import json
 import math
 import pathlib
 import re
@@ -113,6 +124,7 @@ _STILL = 0.05  # rad/s: `holds` counts a rollout held still if |qdot| stays belo
 _EXPLORING_ROLLOUTS = 32  # `holds`: rollouts of the stochastic actor from each rest state
 _STUCK_RETURN = 50.0  # `milestones`: a hanging return below this left the pole at the bottom
 _SLOPE_STEP = 0.1  # rad/s: `energy`'s central difference of the torque in qdot
+_TURNS = 8  # `replay`: the episode's first turning points printed
 
 
 def _evaluation_rollouts(env, policy) -> tuple[np.ndarray, ...]:
@@ -465,6 +477,44 @@ def milestones(folders: list[str]) -> None:
               f"episode: median {np.median(push):.2f} N m")
 
 
+def replay(folder: str, angle: float) -> None:
+    path = pathlib.Path(folder)
+    if not (path / "config.json").exists():
+        raise SystemExit(f"{folder}: no config.json (a run folder of `emrl train`)")
+    saved = json.loads((path / "config.json").read_text())
+    config = config_lib.AgentConfig.from_dict(saved["config"])
+    states = np.array([[angle, -_SLOPE_STEP], [angle, 0.0], [angle, _SLOPE_STEP]])
+
+    def report(name: str, agent: Agent) -> None:
+        values = agent.value(states)
+        print(f"{name:<46} V {values[1]:+7.2f}  slope in qdot "
+              f"{(values[2] - values[0]) / (2 * _SLOPE_STEP):+.2f}")
+
+    variants = {"as in training": {}, "without V's passes over the episode":
+                {"replay_sweeps": 0}, "without V's passes over the buffer": {"value_replay": 0}}
+    if config.mirror:
+        variants["without the episode's reflections"] = {"mirror": False}
+    for number, (name, changes) in enumerate(variants.items()):
+        rng = np.random.default_rng(saved["seed"])
+        env = run.make_env(config, int(rng.integers(2**31)))
+        agent, rows = run.restore(path, rng, env)
+        if number == 0:
+            print(f"after episode {len(rows)}, at rest at q = {angle:+.2f}:")
+            report("before the next episode", agent)
+        episodes = run.run_learning_episode(env, agent, rng)
+        if number == 0:
+            print(f"episode {len(rows) + 1} starts at q = {episodes[0].states[0][0]:+.2f}, "
+                  f"qdot = {episodes[0].states[0][1]:+.2f}; return "
+                  f"{sum(float(np.sum(e.step_rewards)) for e in episodes):.1f}")
+            fine = np.array(episodes[0].step_states)
+            turns = np.flatnonzero(np.diff(np.sign(fine[:, 1])) != 0)[:_TURNS]
+            print("  its first turns (qdot changes sign), t s: q  " + "  ".join(
+                f"{index * env.control_timestep():.2f}: {fine[index, 0]:+.2f}" for index in turns))
+        agent.config = agent.critic.config = dataclasses.replace(agent.config, **changes)
+        agent.learn_episode(episodes, rng)
+        report(f"after it, {name}", agent)
+
+
 def fit(folder: str, iterations: int) -> None:
     agent = run.load_agent(folder).agent
     if not isinstance(agent.actor, SoftmaxActor):
@@ -521,6 +571,10 @@ def main() -> None:
     holds_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     holds_parser.add_argument("--run", action="append", default=[], metavar="RUN_FOLDER",
                               help="report these saved agents instead of training")
+    replay_parser = commands.add_parser("replay")
+    replay_parser.add_argument("run")
+    replay_parser.add_argument("--at", type=float, required=True, metavar="ANGLE",
+                               help="V at rest at this angle")
     fit_parser = commands.add_parser("fit")
     fit_parser.add_argument("run")
     fit_parser.add_argument("--iterations", type=int, default=5)
@@ -530,6 +584,8 @@ def main() -> None:
             energy(args.run, args.at)
         elif args.command == "milestones":
             milestones(args.folders)
+        elif args.command == "replay":
+            replay(args.run, args.at)
         elif args.command == "fit":
             fit(args.run, args.iterations)
         elif args.command == "holds":

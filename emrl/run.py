@@ -178,7 +178,7 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
     agent = Agent(config, env.physics.torque_limit())
     rows = []
     if resume:
-        agent, rows = _restore(out, rng, env)
+        agent, rows = restore(out, rng, env)
     elif out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(
@@ -222,8 +222,9 @@ def check_finite(agent: Agent, episode: int) -> None:
                                      f"training stopped, the last good checkpoint is kept")
 
 
-def _restore(out: pathlib.Path, rng: np.random.Generator, env) -> tuple[Agent, list[dict]]:
-    """The agent, generator states and progress rows of an interrupted run folder."""
+def restore(out: pathlib.Path, rng: np.random.Generator, env) -> tuple[Agent, list[dict]]:
+    """The agent and progress rows of a run folder, and its generator states put into `rng`
+    and `env`'s task: training goes on from there as if never stopped."""
     arrays = npzfile.load(out / "agent.npz", AGENT_KIND, AGENT_FORMAT_VERSION, "an emrl agent")
     agent = Agent.from_state_arrays(arrays)
     rng.bit_generator.state = json.loads(str(arrays["rng_state"]))
