@@ -96,7 +96,6 @@ columns for each run folder's saved agent instead, without training (`--set` is 
 
 import argparse
 import dataclasses
-import json
 import math
 import pathlib
 import re
@@ -164,11 +163,10 @@ def _rest_point(agent, env, angle: float, why: str) -> None:
     held, then the deterministic actor for `_HORIZON` steps: `OracleCritic`), and the
     discounted returns over an episode (7 s) of the deterministic actor and, the mean of
     `_EXPLORING_ROLLOUTS`, of the exploring one (whose value V learns)."""
-    states = np.array([[angle, -_SLOPE_STEP], [angle, 0.0], [angle, _SLOPE_STEP]])
+    states = _about_rest(angle)
 
     def report(name: str, values: np.ndarray, unit: str) -> None:
-        slope = (values[2] - values[0]) / (2 * _SLOPE_STEP)
-        print(f"  {name:<32} {values[1]:+7.2f} {unit:<4}  slope in qdot {slope:+.2f}")
+        print(f"  {name:<32} {values[1]:+7.2f} {unit:<4}  slope in qdot {_qdot_slope(values):+.2f}")
 
     print(f"at rest at q = {angle:+.2f} ({why}); a torque falling with qdot brakes, so a rest "
           f"point there attracts:")
@@ -185,16 +183,34 @@ def _rest_point(agent, env, angle: float, why: str) -> None:
         report("target, true dynamics and V", softmax_policy(q, cfg.temperature) @ grid, "N m")
         grid, pi = agent.actor.target_policy(states, OracleCritic(agent, env))
         report("target from Monte-Carlo Q", pi @ grid, "N m")
+    returns, explored = _returns_from(env, agent, states)
+    report("return of the actor", returns, "")
+    report("return of the exploring actor", explored, "")
+
+
+def _about_rest(angle: float) -> np.ndarray:
+    """The states (3, 2) at `angle` with qdot -_SLOPE_STEP, 0 and +_SLOPE_STEP."""
+    return np.array([[angle, -_SLOPE_STEP], [angle, 0.0], [angle, _SLOPE_STEP]])
+
+
+def _qdot_slope(values: np.ndarray) -> float:
+    """The central difference in qdot of values at `_about_rest`'s three states."""
+    return float((values[2] - values[0]) / (2 * _SLOPE_STEP))
+
+
+def _returns_from(env, agent: Agent, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The discounted returns over an episode (7 s, the config's discount) from `states`
+    (N, 2): the deterministic actor's, and the mean of `_EXPLORING_ROLLOUTS` rollouts of the
+    exploring one (`_exploring_policy`)."""
     steps = rollout.episode_steps(env)
     discounts = agent.config.gamma ** np.arange(steps)
     deterministic = rollout.batch_rollout(env, agent.deterministic_policy, states[:, :1],
                                           states[:, 1:], steps)
-    report("return of the actor", deterministic["rewards"] @ discounts, "")
     starts = np.repeat(states, _EXPLORING_ROLLOUTS, axis=0)
     exploring = rollout.batch_rollout(env, _exploring_policy(agent), starts[:, :1], starts[:, 1:],
                                       steps)
-    report("return of the exploring actor",
-           (exploring["rewards"] @ discounts).reshape(len(states), -1).mean(axis=1), "")
+    return (deterministic["rewards"] @ discounts,
+            (exploring["rewards"] @ discounts).reshape(len(states), -1).mean(axis=1))
 
 
 def held_q(env, states: np.ndarray, grid: np.ndarray, hold: int, gamma: float, follow,
@@ -273,8 +289,7 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str,
         {"online_critic": "false", **overrides})
     if extra_starts and not cfg.actor_replay:
         raise ValueError("--extra-starts needs actor_replay > 0 (the actor's fit states)")
-    rng = np.random.default_rng(seed)
-    env = run.make_env(cfg, int(rng.integers(2**31)))
+    rng, env = run.training_start(cfg, seed)
     agent = Agent(cfg, env.physics.torque_limit())
     eval_env = suite.load(domain, task_name)
     critic = OracleCritic(agent, eval_env,
@@ -309,8 +324,7 @@ def _pendulum_training(seed: int, overrides: dict):
     """A fresh default learner on the pendulum as `emrl train` starts it: (config, generator,
     training env, agent, evaluation env)."""
     cfg = config_lib.with_overrides(config_lib.default_config("pendulum", "swingup"), overrides)
-    rng = np.random.default_rng(seed)
-    env = run.make_env(cfg, int(rng.integers(2**31)))
+    rng, env = run.training_start(cfg, seed)
     return cfg, rng, env, Agent(cfg, env.physics.torque_limit()), suite.load("pendulum",
                                                                              "swingup")
 
@@ -401,16 +415,8 @@ def _held(eval_env, agent: Agent) -> str:
                f"{agent.actor.deterministic(upright)[0]:>+11.2f} {still.sum():>10}  ")
     if not still.any():
         return columns + "-"
-    steps = rollout.episode_steps(eval_env)
-    discounts = agent.config.gamma ** np.arange(steps)
     at_rest = np.array([[0.0, 0.0], [np.median(angles), 0.0]])  # upright, held
-    from_rest = rollout.batch_rollout(eval_env, agent.deterministic_policy, at_rest[:, :1],
-                                      at_rest[:, 1:], steps)
-    returns = from_rest["rewards"] @ discounts
-    exploring_starts = np.repeat(at_rest, _EXPLORING_ROLLOUTS, axis=0)
-    exploring = rollout.batch_rollout(eval_env, _exploring_policy(agent), exploring_starts[:, :1],
-                                      exploring_starts[:, 1:], steps)
-    explored = (exploring["rewards"] @ discounts).reshape(2, -1).mean(axis=1)
+    returns, explored = _returns_from(eval_env, agent, at_rest)
     values = agent.critic.value(at_rest)
     return columns + (f"{angles.min():+.3f} .. {angles.max():+.3f}  {torques.min():+.2f} .. "
                       f"{torques.max():+.2f}  " + "  ".join(
@@ -481,22 +487,19 @@ def replay(folder: str, angle: float) -> None:
     path = pathlib.Path(folder)
     if not (path / "config.json").exists():
         raise SystemExit(f"{folder}: no config.json (a run folder of `emrl train`)")
-    saved = json.loads((path / "config.json").read_text())
-    config = config_lib.AgentConfig.from_dict(saved["config"])
-    states = np.array([[angle, -_SLOPE_STEP], [angle, 0.0], [angle, _SLOPE_STEP]])
+    config, seed = run.saved_config(path)
+    states = _about_rest(angle)
 
     def report(name: str, agent: Agent) -> None:
         values = agent.value(states)
-        print(f"{name:<46} V {values[1]:+7.2f}  slope in qdot "
-              f"{(values[2] - values[0]) / (2 * _SLOPE_STEP):+.2f}")
+        print(f"{name:<46} V {values[1]:+7.2f}  slope in qdot {_qdot_slope(values):+.2f}")
 
     variants = {"as in training": {}, "without V's passes over the episode":
                 {"replay_sweeps": 0}, "without V's passes over the buffer": {"value_replay": 0}}
     if config.mirror:
         variants["without the episode's reflections"] = {"mirror": False}
     for number, (name, changes) in enumerate(variants.items()):
-        rng = np.random.default_rng(saved["seed"])
-        env = run.make_env(config, int(rng.integers(2**31)))
+        rng, env = run.training_start(config, seed)
         agent, rows = run.restore(path, rng, env)
         if number == 0:
             print(f"after episode {len(rows)}, at rest at q = {angle:+.2f}:")

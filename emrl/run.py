@@ -161,6 +161,13 @@ def load_agent(path) -> LoadedAgent:
     return LoadedAgent(agent, int(arrays["episode"]))
 
 
+def training_start(config: AgentConfig, seed: int):
+    """The generator of a run of `seed` and its training environment, seeded from it: how
+    `train` starts every run (and a diagnosis that replays one must too)."""
+    rng = np.random.default_rng(seed)
+    return rng, make_env(config, int(rng.integers(2**31)))
+
+
 @threadpool_limits.wrap(limits=1)
 def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | None = None,
           progress=None, media: bool = True, resume: bool = False) -> list[dict]:
@@ -172,8 +179,7 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
     to one thread: its large products (the actor's batch fit) sum in another order with more
     threads, so the same seed gives the same run however many cores the machine has.
     """
-    rng = np.random.default_rng(seed)
-    env = make_env(config, int(rng.integers(2**31)))
+    rng, env = training_start(config, seed)
     eval_env = suite.load(config.domain, config.task)
     agent = Agent(config, env.physics.torque_limit())
     rows = []
@@ -239,9 +245,14 @@ def resume(out: pathlib.Path, episodes: int, progress=None, media: bool = True) 
     """Continues the run in `out` to `episodes` with the config and seed it was started with."""
     if not (out / "config.json").exists() or not (out / "agent.npz").exists():
         raise ValueError(f"{out} holds no run to resume (no config.json and agent.npz)")
+    config, seed = saved_config(out)
+    return train(config, seed, episodes, out, progress, media, resume=True)
+
+
+def saved_config(out: pathlib.Path) -> tuple[AgentConfig, int]:
+    """The config and seed a run folder's run was started with (its config.json)."""
     saved = json.loads((out / "config.json").read_text())
-    config = AgentConfig.from_dict(saved["config"])
-    return train(config, int(saved["seed"]), episodes, out, progress, media, resume=True)
+    return AgentConfig.from_dict(saved["config"]), int(saved["seed"])
 
 
 def prepare_run_folder(out: pathlib.Path, overwrite: bool = False) -> None:
