@@ -177,7 +177,7 @@ class AgentConfig:
     # `actor_iterations` weighted batch EM iterations over the same samples (the same
     # objective (18)), each unit anchored by `actor_anchor` pseudo-samples of its parameters
     # before the fit (the gradient actor: batch EM toward its Q-ascent targets; its default
-    # is "online", `_ONLINE_ACTOR`). The on-line pass followed its target with about half
+    # is per task, `_GRADIENT_UPDATE`). The on-line pass followed its target with about half
     # its amplitude (its units remember ~40 episodes of targets); the batch fit follows it,
     # and exploration is kept by actor_net.min_variance. Pendulum episodes to success, median
     # (sum over seeds), all 8/8 solved in 40 (emrl reproduce --seeds 8 --first-seed 20 / 0
@@ -352,10 +352,16 @@ class AgentConfig:
 # (a run folder's config.json, an agent.npz) lacks the key and ran with this value.
 _BEFORE_OPTION = {"actor_update": "online", "value_replay": 0, "actor_memory": 0.0,
                   "model_samples": 0, "model_action_width": 0.0}
-# The actor fit of the faithful critic and the gradient actor: the on-line EM, no exploration
-# floor, as before the batch fit (the gradient actor's net is deterministic).
+# The actor fit of the faithful critic (and the gradient actor's where `_GRADIENT_UPDATE` says
+# "online"): the on-line EM, no exploration floor (the gradient actor's net is deterministic).
 _ONLINE_ACTOR = dict(actor_update="online",
                      actor_net=dataclasses.replace(AgentConfig.actor_net, min_variance=1e-3))
+# The gradient actor's fit per task. Pendulum: the soft-max actor's batch fit toward its own
+# targets, which solved 3 of the 16 tuning seeds 20-27 and 0-7 within 40 episodes, the on-line
+# pass none (emrl reproduce --seeds 8 --first-seed 20 / 0 --tasks pendulum/swingup --actors
+# gradient --grid actor_update=online,batch; docs/findings.md, "The gradient actor's fit").
+# Acrobot: on-line with the NGnet critics; the value-gradient critic sets batch (below).
+_GRADIENT_UPDATE = {("pendulum", "swingup"): "batch", ("acrobot", "balance"): "online"}
 
 
 def _faithful(config: AgentConfig) -> AgentConfig:
@@ -420,7 +426,8 @@ def default_config(domain: str, task: str, actor: str = "softmax",
     config = AgentConfig(domain=domain, task=task, actor=actor, critic="best",
                          **_TASK_DEFAULTS[(domain, task)])
     if actor == "gradient":
-        config = dataclasses.replace(config, **_ONLINE_ACTOR)
+        config = dataclasses.replace(config, **dict(
+            _ONLINE_ACTOR, actor_update=_GRADIENT_UPDATE[(domain, task)]))
     if critic not in CRITICS:
         raise ValueError(f"critic must be one of {', '.join(CRITICS)}; got {critic!r}")
     if critic == "value_gradient":

@@ -194,9 +194,9 @@ def test_acting_samples_from_the_actor_and_clips():
     assert loud.deterministic(state[None])[0] == 5.0
 
 
-def test_gradient_actor_moves_toward_higher_q():
+def test_gradient_actors_online_pass_moves_toward_higher_q():
     config = dataclasses.replace(plain(default_config("pendulum", "swingup", actor="gradient")),
-                                 actor_grid=0)
+                                 actor_grid=0, actor_update="online")
     rng = np.random.default_rng(4)
     critic = trained_critic(config, rng)  # Q rises with u everywhere
     actor = GradientActor(config, 5.0)
@@ -220,6 +220,19 @@ def test_gradient_actors_batch_update_fits_its_q_ascent_targets():
     actor.learn(states, np.zeros(200), np.zeros(200), critic, rng)
     after = actor.deterministic(states)
     assert np.abs(after - targets).mean() < 0.02 * np.abs(targets - before).mean()  # on-line: 0.05
+
+
+def test_gradient_actors_fit_is_the_tasks_and_the_faithful_critic_keeps_the_online_pass():
+    fits = {(domain, task, critic): default_config(domain, task, "gradient", critic).actor_update
+            for domain, task, critic in [("pendulum", "swingup", "default"),
+                                         ("pendulum", "swingup", "faithful"),
+                                         ("acrobot", "balance", "best"),
+                                         ("acrobot", "balance", "default")]}
+    assert fits == {("pendulum", "swingup", "default"): "batch",
+                    ("pendulum", "swingup", "faithful"): "online",
+                    ("acrobot", "balance", "best"): "online",
+                    ("acrobot", "balance", "default"): "batch"}
+    assert default_config("pendulum", "swingup", "gradient").actor_net.min_variance == 1e-3
 
 
 def test_config_overrides_and_validation():
