@@ -91,6 +91,9 @@ class AgentConfig:
     # (the prototype, benchmarks/acrobot_dhp_learner.py --min-near, commit e69e775); below
     # ~50 DHP diverged [here]
     value_gradient_rounds: int = 100  # DHP value-iteration rounds of each fit [here]
+    value_gradient_tolerance: float = 0.0  # > 0: a DHP fit whose last round still changes
+    # dV/dx by more than this fraction of its largest coefficient (or is not finite) has not
+    # converged, and the critic keeps its last fit; 0: every fit is kept [here]
     value_gradient_angle: float = 0.25  # rad: the affine model's transitions, every angle
     # within this [here]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
@@ -312,6 +315,7 @@ class AgentConfig:
             "value_gradient_rounds": isinstance(self.value_gradient_rounds, int)
             and self.value_gradient_rounds >= 1,
             "value_gradient_angle": self.value_gradient_angle > 0,
+            "value_gradient_tolerance": self.value_gradient_tolerance >= 0,
             "mirror_angle": self.mirror_angle > 0,
             "state_scale": len(self.state_scale) > 0 and all(s > 0 for s in self.state_scale),
         }

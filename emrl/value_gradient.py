@@ -221,11 +221,15 @@ class ValueGradientCritic(Critic):
             return
         model = AffineModel.fit(self.buffer, self.state_scale, self.torque_limit,
                                 cfg.value_gradient_angle)
-        if model is not None:
-            self.model, self.field = model, self._dual_heuristic(model, near)
+        if model is None:
+            return
+        field = self._dual_heuristic(model, near)
+        if field is not None:
+            self.model, self.field = model, field
 
-    def _dual_heuristic(self, model: AffineModel, states: np.ndarray) -> LinearField:
-        """`value_gradient_rounds` rounds of DHP value iteration at `states`, from dV/dx = 0."""
+    def _dual_heuristic(self, model: AffineModel, states: np.ndarray) -> LinearField | None:
+        """`value_gradient_rounds` rounds of DHP value iteration at `states`, from dV/dx = 0;
+        None if they have not converged by `value_gradient_tolerance` (> 0)."""
         cfg = self.config
         discount = cfg.gamma ** cfg.hold
         grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
@@ -235,6 +239,7 @@ class ValueGradientCritic(Critic):
         solve = np.linalg.pinv(LinearField.design(states, cfg))
         field = LinearField(cfg, np.zeros((states.shape[1] + 1, states.shape[1])))
         for _ in range(cfg.value_gradient_rounds):
+            previous = field.coefficients
             # Q on the grid but for V(x^'(x, 0)), a constant per state the soft-max ignores
             q = (rewards + discount * _rise(model, field, start, grid_actions)).reshape(
                 -1, grid.size)
@@ -242,6 +247,10 @@ class ValueGradientCritic(Critic):
             _, after = model.outcome(states, actions)
             field = LinearField(cfg, solve @ (model.reward_slope(states, actions)  # DHP
                                               + discount * field(after) @ model.state_slope.T))
+        if cfg.value_gradient_tolerance > 0 and not (
+                np.abs(field.coefficients - previous).max()
+                <= cfg.value_gradient_tolerance * np.abs(field.coefficients).max()):
+            return None  # diverging (the model's closed loop unstable under discount) or slow
         return field
 
     # ----------------------------------------------------------------- files

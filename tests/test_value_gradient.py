@@ -50,11 +50,12 @@ def test_the_fields_line_integral_is_exact_and_zero_past_a_fall():
     assert np.all(trapezoid[:3] != 0)
 
 
-def _linear_system(rng, torque_limit, samples):
-    """Transitions (x, u, R, gamma^k, x') of x' = A x + B u, R = -x'Qx - r u^2."""
+def _linear_system(rng, torque_limit, samples, authority=1.0):
+    """Transitions (x, u, R, gamma^k, x') of x' = A x + B u, R = -x'Qx - r u^2 (B scaled by
+    `authority`; A is unstable)."""
     dt = 0.1
     a = np.eye(4) + dt * np.array([[0, 0, 1, 0], [0, 0, 0, 1], [2, -1, 0, 0], [-1, 3, 0, 0]])
-    b = dt * np.array([0.0, 0.0, -1.0, 2.0])
+    b = authority * dt * np.array([0.0, 0.0, -1.0, 2.0])
     q, r = np.diag([4.0, 2.0, 0.2, 0.1]), 0.5
     x = rng.uniform(-1, 1, (samples, 4)) * SCALE * 0.03
     u = rng.uniform(-torque_limit, torque_limit, samples)
@@ -105,6 +106,26 @@ def test_affine_model_recovers_a_linear_system_and_dhp_its_riccati_value():
     rewards, following = critic.model.outcome(x, u)  # Q = R + gamma^k V(x'), V = -x'Px
     np.testing.assert_allclose(critic.q(x, u), rewards - config.gamma ** config.hold * np.einsum(
         "ni,ij,nj->n", following, p, following), rtol=1e-4)
+
+
+def test_a_dhp_fit_that_diverges_is_discarded_by_the_tolerance():
+    config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
+                                 value_gradient_near=1.0, value_gradient_angle=1.0)
+    rng = np.random.default_rng(5)
+    steerable, *_ = _linear_system(rng, 5.0, 400)
+    adrift, *_ = _linear_system(rng, 5.0, 400, authority=1e-3)  # the torque cannot hold it
+    kept, strict = (ValueGradientCritic(dataclasses.replace(
+        config, value_gradient_tolerance=tolerance), 5.0) for tolerance in (0.0, 1e-2))
+    for critic in (kept, strict):
+        critic.buffer = steerable
+        critic.fit()
+    np.testing.assert_array_equal(strict.field.coefficients, kept.field.coefficients)
+    converged, model = strict.field.coefficients, strict.model
+    for critic in (kept, strict):
+        critic.buffer = adrift
+        critic.fit()
+    assert np.abs(kept.field.coefficients).max() > 1e3 * np.abs(converged).max()
+    assert strict.field.coefficients is converged and strict.model is model
 
 
 def test_the_critic_waits_for_near_states_and_the_actor_with_it():
