@@ -91,9 +91,9 @@ class AgentConfig:
     # (the prototype, benchmarks/acrobot_dhp_learner.py --min-near, commit e69e775); below
     # ~50 DHP diverged [here]
     value_gradient_rounds: int = 100  # DHP value-iteration rounds of each fit [here]
-    value_gradient_tolerance: float = 0.0  # > 0: a DHP fit whose last round still changes
-    # dV/dx by more than this fraction of its largest coefficient (or is not finite) has not
-    # converged, and the critic keeps its last fit; 0: every fit is kept [here]
+    value_gradient_growth: float = 0.0  # > 0: a DHP fit whose largest coefficient over its
+    # last 10 rounds is more than this many times that over the 10 before (diverging), or is
+    # not finite, is discarded and the critic keeps its last fit; 0: every fit is kept [here]
     value_gradient_angle: float = 0.25  # rad: the affine model's transitions, every angle
     # within this [here]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
@@ -315,7 +315,8 @@ class AgentConfig:
             "value_gradient_rounds": isinstance(self.value_gradient_rounds, int)
             and self.value_gradient_rounds >= 1,
             "value_gradient_angle": self.value_gradient_angle > 0,
-            "value_gradient_tolerance": self.value_gradient_tolerance >= 0,
+            "value_gradient_growth": self.value_gradient_growth >= 0 and (
+                self.value_gradient_growth == 0 or self.value_gradient_rounds >= 20),
             "mirror_angle": self.mirror_angle > 0,
             "state_scale": len(self.state_scale) > 0 and all(s > 0 for s in self.state_scale),
         }
@@ -382,16 +383,20 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
     """The value-gradient critic with the learner it was measured with (docs/findings.md,
     "The acrobot learned"): restarts after a fall at 0.5 rad, a fine quadrature grid (41)
     and an actor fit that follows each episode's target (no memory or anchor, 10 batch
-    iterations, ridge 1e-6), its angles as they are (not periodic). The gradient actor gets
-    the same batch fit toward its own targets (on-line: 0 / 4 tuning seeds 20-23 solved,
-    batch: 1 / 4; docs/findings.md). Acrobot only (`AgentConfig` checks)."""
+    iterations, ridge 1e-6), its angles as they are (not periodic), and a DHP fit that
+    diverges discarded (`value_gradient_growth=2`: over tuning seeds 20-27 and 60-67 16 / 16
+    solved, 153 episodes to success summed, last-10 success 0.864, against 16 / 16, 169 and
+    0.839 keeping every fit; docs/findings.md, "DHP fits that diverge"). The gradient actor
+    gets the same batch fit toward its own targets (on-line: 0 / 4 tuning seeds 20-23
+    solved, batch: 1 / 4; docs/findings.md). Acrobot only (`AgentConfig` checks)."""
     actor_net = dataclasses.replace(config.actor_net, ridge=1e-6)
     return dataclasses.replace(config, critic="value_gradient", value_gradient=True,
                                online_critic=False, advantage_critic=False,
                                advantage_model=False, replay_sweeps=0, value_replay=0,
                                fall_angle=0.5, restarts=True, periodic_inputs=False,
                                quadrature_points=41, actor_update="batch", actor_memory=0.0,
-                               actor_anchor=0.0, actor_iterations=10, actor_net=actor_net)
+                               actor_anchor=0.0, actor_iterations=10, actor_net=actor_net,
+                               value_gradient_growth=2.0)
 
 
 _TASK_DEFAULTS = {

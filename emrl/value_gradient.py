@@ -26,6 +26,9 @@ from emrl.config import AgentConfig
 from emrl.critic import Critic, Policy, joined_steps, fallen, quadrature_grid, softmax_policy
 
 
+_GROWTH_ROUNDS = 10  # `value_gradient_growth` compares the last rounds of DHP in windows this long
+
+
 class Quadratic:
     """f(x) = c + g.w + w.H w / 2 of the scaled input w = x / scale, H symmetric."""
 
@@ -229,7 +232,7 @@ class ValueGradientCritic(Critic):
 
     def _dual_heuristic(self, model: AffineModel, states: np.ndarray) -> LinearField | None:
         """`value_gradient_rounds` rounds of DHP value iteration at `states`, from dV/dx = 0;
-        None if they have not converged by `value_gradient_tolerance` (> 0)."""
+        None if they diverge by `value_gradient_growth` (> 0)."""
         cfg = self.config
         discount = cfg.gamma ** cfg.hold
         grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
@@ -238,8 +241,8 @@ class ValueGradientCritic(Critic):
                                              grid_actions)
         solve = np.linalg.pinv(LinearField.design(states, cfg))
         field = LinearField(cfg, np.zeros((states.shape[1] + 1, states.shape[1])))
-        for _ in range(cfg.value_gradient_rounds):
-            previous = field.coefficients
+        sizes = np.empty(cfg.value_gradient_rounds)  # the field's largest coefficient
+        for round_ in range(cfg.value_gradient_rounds):
             # Q on the grid but for V(x^'(x, 0)), a constant per state the soft-max ignores
             q = (rewards + discount * _rise(model, field, start, grid_actions)).reshape(
                 -1, grid.size)
@@ -247,10 +250,12 @@ class ValueGradientCritic(Critic):
             _, after = model.outcome(states, actions)
             field = LinearField(cfg, solve @ (model.reward_slope(states, actions)  # DHP
                                               + discount * field(after) @ model.state_slope.T))
-        if cfg.value_gradient_tolerance > 0 and not (
-                np.abs(field.coefficients - previous).max()
-                <= cfg.value_gradient_tolerance * np.abs(field.coefficients).max()):
-            return None  # diverging (the model's closed loop unstable under discount) or slow
+            sizes[round_] = np.abs(field.coefficients).max()
+        window = _GROWTH_ROUNDS
+        if cfg.value_gradient_growth > 0 and not (
+                np.isfinite(field.coefficients).all() and sizes[-window:].max()
+                <= cfg.value_gradient_growth * sizes[-2 * window:-window].max()):
+            return None  # diverging: no action holds the model's closed loop under discount
         return field
 
     # ----------------------------------------------------------------- files

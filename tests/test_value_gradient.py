@@ -108,14 +108,14 @@ def test_affine_model_recovers_a_linear_system_and_dhp_its_riccati_value():
         "ni,ij,nj->n", following, p, following), rtol=1e-4)
 
 
-def test_a_dhp_fit_that_diverges_is_discarded_by_the_tolerance():
+def test_a_dhp_fit_that_diverges_is_discarded_by_the_growth_bound():
     config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
                                  value_gradient_near=1.0, value_gradient_angle=1.0)
     rng = np.random.default_rng(5)
     steerable, *_ = _linear_system(rng, 5.0, 400)
     adrift, *_ = _linear_system(rng, 5.0, 400, authority=1e-3)  # the torque cannot hold it
     kept, strict = (ValueGradientCritic(dataclasses.replace(
-        config, value_gradient_tolerance=tolerance), 5.0) for tolerance in (0.0, 1e-2))
+        config, value_gradient_growth=growth), 5.0) for growth in (0.0, 2.0))
     for critic in (kept, strict):
         critic.buffer = steerable
         critic.fit()
