@@ -9,7 +9,12 @@ still) after episode 10 and from at least 93% of them and from hanging still aft
 episode from 11 to 40; its return from hanging still rises from 13 to 407 (episode 13) and its
 mean evaluation return from 148 to 550; the critic's correlation with Monte-Carlo returns is
 0.94-0.99 after episodes 10-15 (it falls below 0.5 after some episodes once the policy is
-solved).
+solved). The test reads the critic after episode 14, which starts near hanging (angle 2.91
+rad), so that its returns span the swing-up: after an episode started at the upright, as
+episode 13 is (angle -0.01 rad), the correlation reads the noise of nearly level returns, and
+it was 0.44 there on the machine of 2026-12-18 (an AVX-512 Xeon, where the run differs from
+the development machine's in its last bits) against >= 0.94 on the development machine; after
+episode 14 it was 0.975 there.
 The run is chosen where the policy is steady around the episode tested (its
 success dips after some episodes on other seeds, see the README), so that last-bit
 differences of BLAS and libm on other machines, which change a run a little, do not turn the
@@ -33,13 +38,13 @@ from emrl.config import default_config
 
 
 def test_pendulum_learns_to_swing_up_and_balance():
-    rows = run.train(default_config("pendulum", "swingup"), seed=40, episodes=13)
+    rows = run.train(default_config("pendulum", "swingup"), seed=40, episodes=14)
     first, last = rows[0], rows[-1]
     assert first["success_fraction"] == 0.0
     assert last["success_fraction"] >= 0.8 and last["hanging_success"]
     assert last["hanging_return"] >= 300.0
     assert last["eval_mean_return"] >= first["eval_mean_return"] + 300.0
-    assert last["critic_mc_correlation"] > 0.5
+    assert last["critic_mc_correlation"] > 0.9  # a start near hanging: returns that spread
 
 
 def test_acrobot_value_gradient_critic_learns_to_balance():
