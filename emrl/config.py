@@ -206,7 +206,8 @@ class AgentConfig:
     # 180 learned slower (seeds 0-7: median 19 against 13) [here]
     initial_exploration: float = 2.5  # std of the first actor's u, torque units [here]
     actor_grid: int = 0  # > 0: the actor starts as this many units per state dimension [here]
-    gradient_step: float = 2.0  # previous method: u target = u + step dQ/du [here]
+    gradient_step: float = 2.0  # previous method: u target = u + step dQ/du [here]; the
+    # pendulum's is 32 (`_TASK_DEFAULTS`), the acrobot's 4
     gradient_noise: float = 1.5  # previous method: exploration noise std [here]
     state_scale: tuple[float, ...] = (3.1416, 8.0)  # inputs divided by this [here]
     fall_angle: float = 0.0  # > 0: a training episode ends, terminal (V = 0), once an
@@ -402,8 +403,13 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
 _TASK_DEFAULTS = {
     # T = 0.15 and mixed starts: seeds 0-3, 4/4 solved within 40 episodes (T = 0.1: 3/4,
     # T = 0.25: 2/3 with nu1 = 4); upright starts alone never learned to swing up from hanging.
+    # The gradient actor's step 32 (2 until 2026-12-18; at the bottom dQ/du is nearly flat):
+    # tuning seeds 20-27 + 0-7 solved 3 / 16 with step 2, 9 with 4, 16 with 8; on 40-47 +
+    # 60-67, 8 / 16 / 32 summed 386 / 283 / 248 episodes to success, 16 / 16 each; on 68-83,
+    # 32 / 64 / 128 summed 288 / 264 / 309 (64 short of the 10% asked; docs/findings.md,
+    # "The gradient actor's step").
     ("pendulum", "swingup"): dict(state_scale=(3.1416, 8.0), initial_exploration=2.5,
-                                  actor_grid=13, temperature=0.15, gradient_step=2.0,
+                                  actor_grid=13, temperature=0.15, gradient_step=32.0,
                                   gradient_noise=1.5, train_init="mixed"),
     ("acrobot", "balance"): dict(state_scale=(0.3, 0.6, 2.0, 4.0), initial_exploration=3.0,
                                  temperature=0.5, gradient_step=4.0, gradient_noise=2.0,
