@@ -46,9 +46,9 @@ are solved long before the actor, the actor lags; if not, the critic is what is 
 Each cell: the success fraction of the 30 starts, H if hanging still succeeds, and the
 swing-up time from hanging still ("never" if it never stays up).
 
-`milestones`: for each pendulum soft-max run of an `emrl reproduce` folder, the first episode
-after which >= 90% of the 30 starts succeed, the first after which hanging still succeeds,
-and the first after which both do (episodes to success): which condition comes last; then,
+`milestones`: for each pendulum run (either actor) of an `emrl reproduce` folder, the first
+episode after which >= 90% of the 30 starts succeed, the first after which hanging still
+succeeds, and the first after which both do (episodes to success): which condition comes last; then,
 per variant (the runs' names without the seed, pooled over the folders given), the median and
 quartiles of episodes to success as `emrl reproduce` computes them, their sum, how many were
 solved, and how steady the runs end: the median success fraction after the last episode, how
@@ -442,9 +442,9 @@ def _exploring_policy(agent: Agent):
 
 def milestones(folders: list[str]) -> None:
     runs = [path for folder in folders
-            for path in sorted(pathlib.Path(folder).glob("runs/pendulum-swingup-softmax-*"))]
+            for path in sorted(pathlib.Path(folder).glob("runs/pendulum-swingup-*"))]
     if not runs:
-        raise SystemExit(f"no pendulum soft-max runs under {', '.join(folders)} (runs/...)")
+        raise SystemExit(f"no pendulum runs under {', '.join(folders)} (runs/...)")
     print(f"{'run':<60} {'set >= 90%':>10} {'hanging':>8} {'solved':>7}")
     groups = {}  # runs by name without the seed: one entry per grid value
     for path in runs:

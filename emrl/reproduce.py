@@ -45,6 +45,7 @@ from emrl import run
 BACKENDS = ("local", "ray")
 _WATCH_SECONDS = 1.0  # how often the local backend checks that its workers are alive
 MAX_NAME = 200  # characters of a run folder name: file systems allow 255 bytes
+LAST_EPISODES = 10  # the report's steadiness: mean success over each run's last 10 episodes
 PAPER_EPISODES = {("pendulum", "swingup", "softmax"): 17, ("acrobot", "balance", "softmax"): 18,
                   ("pendulum", "swingup", "gradient"): 40, ("acrobot", "balance", "gradient"): 37}
 
@@ -287,12 +288,18 @@ def _episodes(value: float) -> float | None:
     return None if math.isinf(value) else value
 
 
+def last_success(rows: list[dict], episodes: int = LAST_EPISODES) -> float:
+    """Mean success fraction over a run's last `episodes` episodes: how steady it ends."""
+    return float(np.mean([row["success_fraction"] for row in rows[-episodes:]]))
+
+
 def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     """Episodes-to-success statistics of one group's seeds (unsolved counts as never)."""
     first = jobs[0]
     solved = [run.episodes_to_success(runs[job.name]) for job in jobs]
     filled = [math.inf if e is None else e for e in solved]
     finals = [runs[job.name][-1] for job in jobs]
+    budget = first.episodes + 1  # an unsolved run counts as the budget + 1 in the sum
     return {
         "domain": first.domain, "task": first.task, "actor": first.actor,
         "critic": first.critic, "overrides": dict(first.overrides),
@@ -302,7 +309,9 @@ def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
         "q1": _episodes(order_statistic(filled, 0.25)),
         "q3": _episodes(order_statistic(filled, 0.75)),
         "solved": sum(e is not None for e in solved),
+        "episodes_sum": sum(budget if e is None else e for e in solved),
         "median_final_success": float(np.median([r["success_fraction"] for r in finals])),
+        "mean_last_success": float(np.mean([last_success(runs[job.name]) for job in jobs])),
         "median_final_return": float(np.median([r["eval_mean_return"] for r in finals])),
         "mean_wall_time": float(np.mean([r["wall_time"] for r in finals])),
         "paper": PAPER_EPISODES.get((first.domain, first.task, first.actor)),
@@ -337,6 +346,7 @@ def aggregate(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     per_run = [{"name": job.name, "seed": job.seed, "group": index,
                 "episodes_to_success": run.episodes_to_success(runs[job.name]),
                 "final_success": runs[job.name][-1]["success_fraction"],
+                "last_success": last_success(runs[job.name]),
                 "final_return": runs[job.name][-1]["eval_mean_return"],
                 "final_hanging_return": runs[job.name][-1]["hanging_return"],
                 "final_swingup_time": runs[job.name][-1]["swingup_time"]}
@@ -351,17 +361,19 @@ def format_episodes(value: float | None) -> str:
 
 def results_table(groups: list[dict]) -> str:
     """The Markdown table of episodes-to-success per group, the paper's numbers beside."""
-    lines = ["| task | actor | critic | settings | episodes to success: median (IQR) | "
-             "solved within budget | median final success | paper |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | actor | critic | settings | episodes to success: median (IQR), sum | "
+             f"solved within budget | median final success | mean success, last "
+             f"{LAST_EPISODES} episodes | paper |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for g in groups:
         settings = ", ".join(f"{k}={v}" for k, v in g["overrides"].items()) or "-"
         median, q1, q3 = (format_episodes(g[key]) for key in ("median", "q1", "q3"))
         lines.append(
             f"| {g['domain']} {g['task']} | {g['actor']} | {g['critic']} | {settings} | "
-            f"{median} ({q1}-{q3}) | "
+            f"{median} ({q1}-{q3}), {g['episodes_sum']} | "
             f"{g['solved']} / {len(g['seeds'])} (budget {g['episodes']}) | "
-            f"{g['median_final_success']:.2f} | {g['paper'] if g['paper'] else '-'} |")
+            f"{g['median_final_success']:.2f} | {g['mean_last_success']:.2f} | "
+            f"{g['paper'] if g['paper'] else '-'} |")
     return "\n".join(lines)
 
 
@@ -428,8 +440,9 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
              + ", ".join(f"{k} {v}" for k, v in summary["versions"].items()) + ".", "",
              "Episodes to success (first episode after which the deterministic actor is "
              "solved, as defined in `emrl/evaluation.py`); \"never\" = not within the budget, "
-             "and a median or quartile that falls on an unsolved seed is \"never\" too. "
-             "Paper: Yoshimoto, Ishii & Sato (2000).", "",
+             "and a median or quartile that falls on an unsolved seed is \"never\" too; the "
+             "sum counts an unsolved seed as the budget + 1. Paper: Yoshimoto, Ishii & Sato "
+             "(2000).", "",
              results_table(summary["groups"]), "", "## Learning curves", ""]
     lines += [f"![{p.stem}]({os.path.relpath(p, out)})" for p in curves]
     if pictures:
@@ -439,10 +452,11 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
             lines += [f"- [{p.name}]({os.path.relpath(p, out)})" for p in paths]
     lines += ["", "## Runs", "", "Final = after the last episode; hanging = the deterministic "
               "actor from hanging still (acrobot: the first evaluation start).", "",
-              "| run | episodes to success | final success | final return | final hanging "
-              "return | final swing-up time (s) |", "|---|---|---|---|---|---|"]
+              f"| run | episodes to success | final success | mean success, last "
+              f"{LAST_EPISODES} episodes | final return | final hanging return | final "
+              "swing-up time (s) |", "|---|---|---|---|---|---|---|"]
     lines += [f"| {r['name']} | {format_episodes(r['episodes_to_success'])} | "
-              f"{r['final_success']:.2f} | {r['final_return']:.1f} | "
+              f"{r['final_success']:.2f} | {r['last_success']:.2f} | {r['final_return']:.1f} | "
               f"{r['final_hanging_return']:.1f} | {r['final_swingup_time']:.2f} |"
               for r in summary["runs"]]
     (out / "report.md").write_text("\n".join(lines) + "\n")

@@ -57,9 +57,19 @@ def test_aggregate_gives_medians_iqr_and_solved_counts(tmp_path):
     assert softmax["solved"] == 3 and softmax["paper"] == 17
     assert (gradient["median"], gradient["q1"], gradient["q3"]) == (4, 3, 5)
     assert gradient["paper"] == 40
+    assert softmax["episodes_sum"] == 5 + 3 + 7 + 4 and gradient["episodes_sum"] == 12
+    # success 1 from the solved episode on, 0.5 before; all 6 episodes are the last 10 here
+    last = [(4 * 0.5 + 2) / 6, (2 * 0.5 + 4) / 6, 0.5, (3 * 0.5 + 3) / 6]
+    assert softmax["mean_last_success"] == pytest.approx(sum(last) / 4)
     assert len(summary["runs"]) == 7
+    assert [r["last_success"] for r in summary["runs"]][:4] == pytest.approx(last)
     table = reproduce.results_table(summary["groups"])
-    assert "| pendulum swingup | softmax | best | - | 4.5 (3.75-never) | 3 / 4" in table
+    assert "| pendulum swingup | softmax | best | - | 4.5 (3.75-never), 19 | 3 / 4" in table
+
+
+def test_the_last_success_is_the_mean_over_the_last_ten_episodes():
+    rows = _rows(solved_at=13, episodes=20)  # 0.5 through episode 12, then 1.0
+    assert reproduce.last_success(rows) == pytest.approx((2 * 0.5 + 8 * 1.0) / 10)
 
 
 def test_representative_is_the_median_seed(tmp_path):
