@@ -94,6 +94,8 @@ class AgentConfig:
     value_gradient_growth: float = 0.0  # > 0: a DHP fit whose largest coefficient over its
     # last 10 rounds is more than this many times that over the 10 before (diverging), or is
     # not finite, is discarded and the critic keeps its last fit; 0: every fit is kept [here]
+    value_gradient_bound: float = 0.0  # > 0: a DHP fit whose largest coefficient exceeds
+    # this is discarded as well (huge fits that do not grow); 0: no bound [here]
     value_gradient_angle: float = 0.25  # rad: the affine model's transitions, every angle
     # within this [here]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
@@ -316,6 +318,7 @@ class AgentConfig:
             "value_gradient_rounds": isinstance(self.value_gradient_rounds, int)
             and self.value_gradient_rounds >= 1,
             "value_gradient_angle": self.value_gradient_angle > 0,
+            "value_gradient_bound": self.value_gradient_bound >= 0,
             "value_gradient_growth": self.value_gradient_growth >= 0 and (
                 self.value_gradient_growth == 0 or self.value_gradient_rounds >= 20),
             "mirror_angle": self.mirror_angle > 0,

@@ -234,7 +234,8 @@ class ValueGradientCritic(Critic):
 
     def _dual_heuristic(self, model: AffineModel, states: np.ndarray) -> LinearField | None:
         """`value_gradient_rounds` rounds of DHP value iteration at `states`, from dV/dx = 0;
-        None if they diverge by `value_gradient_growth` (> 0)."""
+        None if they diverge by `value_gradient_growth` (> 0) or end above
+        `value_gradient_bound` (> 0)."""
         cfg = self.config
         discount = cfg.gamma ** cfg.hold
         grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
@@ -258,6 +259,8 @@ class ValueGradientCritic(Critic):
                 np.isfinite(field.coefficients).all() and sizes[-window:].max()
                 <= cfg.value_gradient_growth * sizes[-2 * window:-window].max()):
             return None  # diverging: no action holds the model's closed loop under discount
+        if cfg.value_gradient_bound > 0 and not sizes[-1] <= cfg.value_gradient_bound:
+            return None  # huge, though perhaps not growing (or not finite)
         return field
 
     # ----------------------------------------------------------------- files

@@ -128,6 +128,32 @@ def test_a_dhp_fit_that_diverges_is_discarded_by_the_growth_bound():
     assert strict.field.coefficients is converged and strict.model is model
 
 
+def test_a_dhp_fit_above_the_bound_is_discarded_and_the_last_one_kept():
+    config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
+                                 value_gradient_near=1.0, value_gradient_angle=1.0)
+    rng = np.random.default_rng(5)
+    steerable, *_ = _linear_system(rng, 5.0, 400)
+    other, *_ = _linear_system(rng, 5.0, 400)
+    free = ValueGradientCritic(config, 5.0)
+    free.buffer = steerable
+    free.fit()
+    size = np.abs(free.field.coefficients).max()
+    bounded = ValueGradientCritic(dataclasses.replace(config, value_gradient_bound=2 * size), 5.0)
+    bounded.buffer = steerable
+    bounded.fit()
+    np.testing.assert_array_equal(bounded.field.coefficients, free.field.coefficients)
+    kept = bounded.field.coefficients
+    tight = dataclasses.replace(bounded.config, value_gradient_bound=0.5 * size)
+    bounded.config = tight
+    bounded.buffer = other
+    bounded.fit()
+    assert bounded.field.coefficients is kept  # the new fit was as large: over the bound
+    fresh = ValueGradientCritic(tight, 5.0)
+    fresh.buffer = steerable
+    fresh.fit()
+    assert not fresh.ready  # no fit within the bound yet
+
+
 def test_the_critic_waits_for_near_states_and_the_actor_with_it():
     config = default_config("acrobot", "balance", critic="value_gradient")
     agent = Agent(config, 5.0)
