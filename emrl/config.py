@@ -390,7 +390,9 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
     iterations, ridge 1e-6), its angles as they are (not periodic), and a DHP fit that
     diverges discarded (`value_gradient_growth=2`: over tuning seeds 20-27 and 60-67 16 / 16
     solved, 153 episodes to success summed, last-10 success 0.864, against 16 / 16, 169 and
-    0.839 keeping every fit; docs/findings.md, "DHP fits that diverge"). The gradient actor
+    0.839 keeping every fit; docs/findings.md, "DHP fits that diverge"), and one whose
+    largest coefficient exceeds 1e6 (`value_gradient_bound`: the fields of 32 tuning runs end
+    at 1.7e4-7.4e4; no tuning run of rule B reached it; docs/findings.md). The gradient actor
     gets the same batch fit toward its own targets (on-line: 0 / 4 tuning seeds 20-23
     solved, batch: 1 / 4; docs/findings.md). Acrobot only (`AgentConfig` checks)."""
     actor_net = dataclasses.replace(config.actor_net, ridge=1e-6)
@@ -400,7 +402,7 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
                                fall_angle=0.5, restarts=True, periodic_inputs=False,
                                quadrature_points=41, actor_update="batch", actor_memory=0.0,
                                actor_anchor=0.0, actor_iterations=10, actor_net=actor_net,
-                               value_gradient_growth=2.0)
+                               value_gradient_growth=2.0, value_gradient_bound=1e6)
 
 
 _TASK_DEFAULTS = {

@@ -10,7 +10,8 @@ gamma^k, x'), refitted after every episode:
   `value_gradient_near` (scaled) of the upright, toward dR/dx + gamma^k (dx'/dx)' dV/dx(x')
   with u the soft-max (14) target mean of the current Q; dV/dx = 0 past a fall (terminal).
   Where no action holds the model's closed loop the rounds diverge; with
-  `value_gradient_growth` (the acrobot's default 2) such a fit is discarded for the last one.
+  `value_gradient_growth` (the acrobot's default 2) such a fit is discarded for the last one,
+  and with `value_gradient_bound` (the acrobot's default 1e6) one whose field ends huge.
 Q's differences along u are the field's integral along the model's line of outcomes, which is
 all the soft-max sees.
 

@@ -25,7 +25,8 @@ The acrobot is learned by the value-gradient critic (`--critic value_gradient`),
 20 of the README's tuning runs): nothing is fitted and nothing balances after episodes 1-3
 (too few states near the upright), then the deterministic actor balances all 30 evaluation
 starts after episodes 4-14, its mean evaluation return 961-966 (the LQR's 965); discarding
-diverging DHP fits (`value_gradient_growth=2`, 2026-12-17) leaves this run as it was. The acrobot
+diverging DHP fits (`value_gradient_growth=2`, 2026-12-17) leaves this run as it was, and so
+does the bound on a fit's size (`value_gradient_bound=1e6`, 2026-12-18). The acrobot
 with the V + model critic (`--critic best`, its default until 2026-12-16) balances nothing
 (README); its test checks that a
 short run stays finite with bounded units and is evaluated, not a learned return.

@@ -110,7 +110,8 @@ def test_affine_model_recovers_a_linear_system_and_dhp_its_riccati_value():
 
 def test_a_dhp_fit_that_diverges_is_discarded_by_the_growth_bound():
     config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
-                                 value_gradient_near=1.0, value_gradient_angle=1.0)
+                                 value_gradient_near=1.0, value_gradient_angle=1.0,
+                                 value_gradient_bound=0.0)  # the growth guard alone
     rng = np.random.default_rng(5)
     steerable, *_ = _linear_system(rng, 5.0, 400)
     adrift, *_ = _linear_system(rng, 5.0, 400, authority=1e-3)  # the torque cannot hold it
@@ -130,7 +131,9 @@ def test_a_dhp_fit_that_diverges_is_discarded_by_the_growth_bound():
 
 def test_a_dhp_fit_above_the_bound_is_discarded_and_the_last_one_kept():
     config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
-                                 value_gradient_near=1.0, value_gradient_angle=1.0)
+                                 value_gradient_near=1.0, value_gradient_angle=1.0,
+                                 value_gradient_bound=0.0)
+    assert default_config("acrobot", "balance").value_gradient_bound == 1e6
     rng = np.random.default_rng(5)
     steerable, *_ = _linear_system(rng, 5.0, 400)
     other, *_ = _linear_system(rng, 5.0, 400)
