@@ -362,7 +362,7 @@ def format_episodes(value: float | None) -> str:
 def results_table(groups: list[dict]) -> str:
     """The Markdown table of episodes-to-success per group, the paper's numbers beside."""
     lines = ["| task | actor | critic | settings | episodes to success: median (IQR), sum | "
-             f"solved within budget | median final success | mean success, last "
+             "solved within budget | median final success | mean success, last "
              f"{LAST_EPISODES} episodes | paper |",
              "|---|---|---|---|---|---|---|---|---|"]
     for g in groups:
@@ -452,7 +452,7 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
             lines += [f"- [{p.name}]({os.path.relpath(p, out)})" for p in paths]
     lines += ["", "## Runs", "", "Final = after the last episode; hanging = the deterministic "
               "actor from hanging still (acrobot: the first evaluation start).", "",
-              f"| run | episodes to success | final success | mean success, last "
+              "| run | episodes to success | final success | mean success, last "
               f"{LAST_EPISODES} episodes | final return | final hanging return | final "
               "swing-up time (s) |", "|---|---|---|---|---|---|---|"]
     lines += [f"| {r['name']} | {format_episodes(r['episodes_to_success'])} | "
