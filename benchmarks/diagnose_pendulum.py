@@ -459,7 +459,8 @@ def milestones(folders: list[str]) -> None:
         hanging = run.load_agent(path).agent.deterministic_policy(np.array([[-np.pi, 0.0]]))
         groups.setdefault(re.sub(r"-seed\d+$", "", path.name), []).append(
             (math.inf if solved is None else solved, len(rows) + 1, success[-1],
-             np.mean(success[-10:]), np.mean([row["hanging_success"] for row in rows[-10:]]),
+             reproduce.last_success(rows),
+             np.mean([row["hanging_success"] for row in rows[-reproduce.LAST_EPISODES:]]),
              sum(not row["hanging_success"] for row in since_solved), len(since_solved),
              sum(row["hanging_return"] < _STUCK_RETURN for row in since_solved),
              abs(float(hanging[0, 0]))))
