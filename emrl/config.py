@@ -210,7 +210,8 @@ class AgentConfig:
     actor_grid: int = 0  # > 0: the actor starts as this many units per state dimension [here]
     gradient_step: float = 2.0  # previous method: u target = u + step dQ/du [here]; the
     # pendulum's is 32 (`_TASK_DEFAULTS`), the acrobot's 4
-    gradient_noise: float = 1.5  # previous method: exploration noise std [here]
+    gradient_noise: float = 1.5  # previous method: exploration noise std [here]; the
+    # pendulum's is 3 and the acrobot's 4 (`_TASK_DEFAULTS`)
     state_scale: tuple[float, ...] = (3.1416, 8.0)  # inputs divided by this [here]
     fall_angle: float = 0.0  # > 0: a training episode ends, terminal (V = 0), once an
     # observed angle leaves +-fall_angle rad; 0 = never [here]
@@ -310,7 +311,7 @@ class AgentConfig:
             "initial_exploration": self.initial_exploration > 0,
             "actor_grid": isinstance(self.actor_grid, int) and self.actor_grid >= 0,
             "gradient_step": self.gradient_step > 0,
-            "gradient_noise": self.gradient_noise >= 0,
+            "gradient_noise": self.gradient_noise > 0,
             "fall_angle": self.fall_angle >= 0,
             "value_gradient_near": self.value_gradient_near > 0,
             "value_gradient_min_states": isinstance(self.value_gradient_min_states, int)
@@ -413,11 +414,17 @@ _TASK_DEFAULTS = {
     # 60-67, 8 / 16 / 32 summed 386 / 283 / 248 episodes to success, 16 / 16 each; on 68-83,
     # 32 / 64 / 128 summed 288 / 264 / 309 (64 short of the 10% asked; docs/findings.md,
     # "The gradient actor's step").
+    # The gradient actor's exploration noise (std of u, N m; 1.5 on the pendulum and 2 on the
+    # acrobot until 2026-12-18), tuning seeds, 40 episodes, pooled solved / sum of episodes to
+    # success / last-10 success mean: pendulum (40-47 + 60-67) 0.75: 15 / 351 / 0.81, 1.5:
+    # 16 / 248 / 0.97, 3: 16 / 187 / 1.00, 6: 16 / 199 / 0.97; acrobot (20-27 + 60-67) 1: 16 /
+    # 419 / 0.69, 2: 14 / 409 / 0.72, 4: 16 / 216 / 0.76, 8: 16 / 299 / 0.93 (docs/findings.md,
+    # "The gradient actor's exploration noise").
     ("pendulum", "swingup"): dict(state_scale=(3.1416, 8.0), initial_exploration=2.5,
                                   actor_grid=13, temperature=0.15, gradient_step=32.0,
-                                  gradient_noise=1.5, train_init="mixed"),
+                                  gradient_noise=3.0, train_init="mixed"),
     ("acrobot", "balance"): dict(state_scale=(0.3, 0.6, 2.0, 4.0), initial_exploration=3.0,
-                                 temperature=0.5, gradient_step=4.0, gradient_noise=2.0,
+                                 temperature=0.5, gradient_step=4.0, gradient_noise=4.0,
                                  gamma=0.99),
 }
 
