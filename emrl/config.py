@@ -236,6 +236,7 @@ class AgentConfig:
         init_width=0.08, init_variance=1.0, prior_samples=2.0, produce_distance=2.0,
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.998,
         ridge=1e-2, min_variance=1.0)  # the soft-max actor's exploration floor, sigma >= 1
+    # (the acrobot's value-gradient learner: 16, `_value_gradient`)
 
     def __post_init__(self):
         choices = {"actor": ACTORS, "critic": CRITICS, "actor_fit": ACTOR_FITS,
@@ -395,8 +396,14 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
     largest coefficient exceeds 1e6 (`value_gradient_bound`: the fields of 32 tuning runs end
     at 1.7e4-7.4e4; no tuning run of rule B reached it; docs/findings.md). The gradient actor
     gets the same batch fit toward its own targets (on-line: 0 / 4 tuning seeds 20-23
-    solved, batch: 1 / 4; docs/findings.md). Acrobot only (`AgentConfig` checks)."""
+    solved, batch: 1 / 4; docs/findings.md). The soft-max actor's units explore with an
+    output std of at least 4 N m (`actor_net.min_variance=16`, 1 until 2026-12-18: over tuning
+    seeds 20-27 and 60-67 1 / 4 / 16 solved 15 / 16 / 16, summed 179 / 158 / 135 episodes to
+    success, last-10 success 0.77 / 0.81 / 0.80; docs/findings.md, "The soft-max actor's
+    exploration floor"). Acrobot only (`AgentConfig` checks)."""
     actor_net = dataclasses.replace(config.actor_net, ridge=1e-6)
+    if config.actor == "softmax":
+        actor_net = dataclasses.replace(actor_net, min_variance=16.0)
     return dataclasses.replace(config, critic="value_gradient", value_gradient=True,
                                online_critic=False, advantage_critic=False,
                                advantage_model=False, replay_sweeps=0, value_replay=0,
