@@ -235,6 +235,14 @@ def test_gradient_actors_fit_is_the_tasks_and_the_faithful_critic_keeps_the_onli
     assert default_config("pendulum", "swingup", "gradient").actor_net.min_variance == 1e-3
 
 
+def test_the_acrobots_exploration_floor_is_the_value_gradient_soft_max_actors_alone():
+    floors = {(actor, critic): default_config("acrobot", "balance", actor, critic)
+              .actor_net.min_variance for actor in ("softmax", "gradient")
+              for critic in ("default", "best")}
+    assert floors == {("softmax", "default"): 16.0, ("softmax", "best"): 1.0,
+                      ("gradient", "default"): 1e-3, ("gradient", "best"): 1e-3}
+
+
 def test_config_overrides_and_validation():
     config = default_config("pendulum", "swingup")
     changed = with_overrides(config, {"temperature": "0.3", "critic_net.ridge": "0.05",
@@ -247,6 +255,8 @@ def test_config_overrides_and_validation():
         with_overrides(config, {"gamma": "1.5"})
     with pytest.raises(ValueError, match="NGnetConfig.ridge"):
         with_overrides(config, {"critic_net.ridge": "-1"})
+    with pytest.raises(ValueError, match="gradient_noise is out of range"):
+        with_overrides(config, {"gradient_noise": "0"})  # its log density would be NaN
     with pytest.raises(ValueError, match="no learner config"):
         default_config("cartpole", "swingup")
 
