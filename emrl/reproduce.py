@@ -299,7 +299,7 @@ def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     solved = [run.episodes_to_success(runs[job.name]) for job in jobs]
     filled = [math.inf if e is None else e for e in solved]
     finals = [runs[job.name][-1] for job in jobs]
-    budget = first.episodes + 1  # an unsolved run counts as the budget + 1 in the sum
+    unsolved = first.episodes + 1  # what an unsolved run counts in the sum
     return {
         "domain": first.domain, "task": first.task, "actor": first.actor,
         "critic": first.critic, "overrides": dict(first.overrides),
@@ -309,7 +309,7 @@ def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
         "q1": _episodes(order_statistic(filled, 0.25)),
         "q3": _episodes(order_statistic(filled, 0.75)),
         "solved": sum(e is not None for e in solved),
-        "episodes_sum": sum(budget if e is None else e for e in solved),
+        "episodes_sum": sum(unsolved if e is None else e for e in solved),
         "median_final_success": float(np.median([r["success_fraction"] for r in finals])),
         "mean_last_success": float(np.mean([last_success(runs[job.name]) for job in jobs])),
         "median_final_return": float(np.median([r["eval_mean_return"] for r in finals])),
