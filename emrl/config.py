@@ -32,7 +32,9 @@ class AgentConfig:
     # default (TASK_CRITICS)
     train_init: str = "default"  # training starts: the task's default [paper] or an init of it
     gamma: float = 0.99  # discount per 0.01 s step; horizon 1 s as Doya's tau = 1 s [Doya]
-    temperature: float = 0.5  # T of the soft-max (14), in Q units [here]
+    temperature: float = 0.5  # T of the soft-max (14), in Q units [here]. Acrobot, tuning
+    # seeds 20-27 + 60-67, solved / sum of episodes to success / last-10 success (2026-12-18):
+    # 0.25: 16 / 166 / 0.74, 0.5: 16 / 135 / 0.80, 1: 16 / 139 / 0.82 (docs/findings.md)
     hold: int = 10  # steps each sampled action is held; 1 = faithful [here, notes]
     trace_lambda: float = 0.95  # lambda of the lambda-return critic targets; 0 = (13) [here]
     replay_sweeps: int = 3  # passes of the critic over the saved episode; 0 = none [here]
@@ -165,7 +167,9 @@ class AgentConfig:
     # same episodes, episode 5 correlation / resolved sign: 0.91 / 0.88 against 0.89 / 0.89;
     # acrobot: nothing balanced (docs/findings.md) [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
-    quadrature_points: int = 9  # u values per state for the normalised soft-max [here]
+    quadrature_points: int = 9  # u values per state for the normalised soft-max [here].
+    # Pendulum, tuning seeds 40-47 + 60-67 (2026-12-18): 5: 16 / 226 / 0.96, 9: 16 / 222 /
+    # 0.96, 17: 16 / 232 / 0.98; 68-99: 5: 31 / 454 / 0.95, 9: 32 / 430 / 0.91
     actor_replay: int = 2000  # > 0: the actor's fit is over the last this many decision
     # states of the critic's buffer (this episode's among them); 0: the episode's [here].
     # The critic's own greedy policy was solving starts long before an actor fitted to one
@@ -416,6 +420,8 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
 _TASK_DEFAULTS = {
     # T = 0.15 and mixed starts: seeds 0-3, 4/4 solved within 40 episodes (T = 0.1: 3/4,
     # T = 0.25: 2/3 with nu1 = 4); upright starts alone never learned to swing up from hanging.
+    # T again on 2026-12-18, tuning seeds 40-47 + 60-67, solved / sum / last-10 success:
+    # 0.075: 16 / 215 / 0.93, 0.15: 16 / 222 / 0.96, 0.3: 16 / 278 / 0.92 (docs/findings.md).
     # The gradient actor's step 32 (2 until 2026-12-18; at the bottom dQ/du is nearly flat):
     # tuning seeds 20-27 + 0-7 solved 3 / 16 with step 2, 9 with 4, 16 with 8; on 40-47 +
     # 60-67, 8 / 16 / 32 summed 386 / 283 / 248 episodes to success, 16 / 16 each; on 68-83,
