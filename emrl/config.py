@@ -196,7 +196,10 @@ class AgentConfig:
     # Seeds 0-7: online 12.5 (130); batch 1.0: 10 (89); 0.3: 9.5 (80). Measured before
     # NGnet.fit_grid (the same fit, other last bits): the default there gives 10.5 (101) /
     # 11 (95) [here]
-    actor_iterations: int = 3  # batch EM iterations of each fit, from the current units [here]
+    actor_iterations: int = 3  # batch EM iterations of each fit, from the current units [here].
+    # Pendulum, 2 against 3 (2026-12-18), solved / sum / last-10 success: tuning seeds 40-47 +
+    # 60-67 16 / 213 / 1.00 against 16 / 222 / 0.96; 68-99 32 / 493 / 0.89 against 32 / 430 /
+    # 0.91 (docs/findings.md)
     actor_anchor: float = 2.0  # pseudo-samples of each unit's old parameters in it [here]
     actor_memory: float = 0.8  # the fraction of each unit's old sums kept in the next fit
     # (units average their targets over ~1/(1 - memory) episodes): steadier after the first
@@ -205,7 +208,9 @@ class AgentConfig:
     # --first-seed 20 --tasks pendulum/swingup --actors softmax --no-figures --grid
     # actor_memory=0.8): value_replay 3: 0: 11 (97) / 11.5 (113), 0.95 / 0.93; 0.8: 13
     # (122) / 13 (112), 0.99 / 0.98. Before value_replay: 0: 10.5 (101) / 11 (95), 0.84 /
-    # 0.89; 0.5: 13.5 (121), 0.92 / -; 0.8: 18 (161) / 15.5 (127), 0.98 / 0.94 [here]
+    # 0.89; 0.5: 13.5 (121), 0.92 / -; 0.8: 18 (161) / 15.5 (127), 0.98 / 0.94. Again on
+    # 2026-12-18, seeds 40-47 + 60-67, solved / sum / last-10: 0.6: 16 / 202 / 0.91, 0.8: 16 /
+    # 222 / 0.96, 0.9: 15 / 263 / 0.94 (docs/findings.md) [here]
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
     # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
     actor_batch: int = 20  # samples per M-step of the on-line actor fit; 1 = step-wise [paper];
