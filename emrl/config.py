@@ -168,8 +168,9 @@ class AgentConfig:
     # acrobot: nothing balanced (docs/findings.md) [here]
     actor_fit: str = "quadrature"  # "importance": (20b) as written; "quadrature" [here]
     quadrature_points: int = 9  # u values per state for the normalised soft-max [here].
-    # Pendulum, tuning seeds 40-47 + 60-67 (2026-12-18): 5: 16 / 226 / 0.96, 9: 16 / 222 /
-    # 0.96, 17: 16 / 232 / 0.98; 68-99: 5: 31 / 454 / 0.95, 9: 32 / 430 / 0.91
+    # Pendulum (2026-12-18), solved / sum of episodes to success / last-10 success: tuning
+    # seeds 40-47 + 60-67 5: 16 / 226 / 0.96, 9: 16 / 222 / 0.96, 17: 16 / 232 / 0.98;
+    # 68-99 5: 31 / 454 / 0.95, 9: 32 / 430 / 0.91 (docs/findings.md)
     actor_replay: int = 2000  # > 0: the actor's fit is over the last this many decision
     # states of the critic's buffer (this episode's among them); 0: the episode's [here].
     # The critic's own greedy policy was solving starts long before an actor fitted to one
