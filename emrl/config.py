@@ -428,6 +428,7 @@ _TASK_DEFAULTS = {
     # T = 0.25: 2/3 with nu1 = 4); upright starts alone never learned to swing up from hanging.
     # T again on 2026-12-18, tuning seeds 40-47 + 60-67, solved / sum / last-10 success:
     # 0.075: 16 / 215 / 0.93, 0.15: 16 / 222 / 0.96, 0.3: 16 / 278 / 0.92 (docs/findings.md).
+    # Starts again the same day, the same seeds: uniform 16 / 297 / 0.95 against mixed's above.
     # The gradient actor's step 32 (2 until 2026-12-18; at the bottom dQ/du is nearly flat):
     # tuning seeds 20-27 + 0-7 solved 3 / 16 with step 2, 9 with 4, 16 with 8; on 40-47 +
     # 60-67, 8 / 16 / 32 summed 386 / 283 / 248 episodes to success, 16 / 16 each; on 68-83,
