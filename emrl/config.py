@@ -201,7 +201,10 @@ class AgentConfig:
     # Pendulum, 2 against 3 (2026-12-18), solved / sum / last-10 success: tuning seeds 40-47 +
     # 60-67 16 / 213 / 1.00 against 16 / 222 / 0.96; 68-99 32 / 493 / 0.89 against 32 / 430 /
     # 0.91 (docs/findings.md)
-    actor_anchor: float = 2.0  # pseudo-samples of each unit's old parameters in it [here]
+    actor_anchor: float = 2.0  # pseudo-samples of each unit's old parameters in it [here].
+    # Pendulum (2026-12-18), solved / sum / last-10 success: tuning seeds 40-47 + 60-67 0.5:
+    # 16 / 195 / 1.00, 2: 16 / 222 / 0.96, 8: 16 / 297 / 1.00; 68-99 0.5: 31 / 464 / 0.90, 2:
+    # 32 / 430 / 0.91 (docs/findings.md)
     actor_memory: float = 0.8  # the fraction of each unit's old sums kept in the next fit
     # (units average their targets over ~1/(1 - memory) episodes): steadier after the first
     # success. Pendulum, tuning seeds 20-27 / 0-7, median episodes to success (sum), mean
