@@ -414,7 +414,8 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
     seeds 20-27 and 60-67 1 / 4 / 16 solved 15 / 16 / 16, summed 179 / 158 / 135 episodes to
     success, last-10 success 0.77 / 0.81 / 0.80; docs/findings.md, "The soft-max actor's
     exploration floor"; 64: 16 / 211 / 0.94). A memory of 0.5 in the fit was slower for both
-    actors (soft-max 15 / 290 / 0.82, gradient 14 / 334 / 0.63 against 16 / 216 / 0.76).
+    actors (soft-max 15 / 290 / 0.82 against 16 / 135 / 0.80, gradient 14 / 334 / 0.63
+    against 16 / 216 / 0.76).
     Acrobot only (`AgentConfig` checks)."""
     actor_net = dataclasses.replace(config.actor_net, ridge=1e-6)
     if config.actor == "softmax":
