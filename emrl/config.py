@@ -240,7 +240,9 @@ class AgentConfig:
     critic_net: NGnetConfig = NGnetConfig(
         init_width=0.25, init_variance=1.0, prior_samples=1.0, produce_distance=2.0,
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.99,
-        ridge=1e-2, min_variance=1e-4)
+        ridge=1e-2, min_variance=1e-4)  # V's ridge, pendulum, 2026-12-18: 1e-3 steadier and
+    # slower (tuning seeds 68-99: 32 / 32 solved, sum of episodes to success 493 against 430,
+    # last-10 success 1.00 against 0.91; 3e-3: 15 / 16 on 40-47 + 60-67; docs/findings.md)
     model_net: NGnetConfig = NGnetConfig(  # (x, u) -> (x' - x, R) of a held action [here]
         init_width=0.25, init_variance=0.01, prior_samples=1.0, produce_distance=2.0,
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.999,
