@@ -5,6 +5,7 @@
                                           [--task acrobot/balance] [--follow lqr]
                                           [--extra-starts N]
     python benchmarks/diagnose_pendulum.py critic [--episodes 30] [--seed 0] [--set K=V ...]
+                                          [--task acrobot/balance] [--actor gradient]
     python benchmarks/diagnose_pendulum.py milestones REPRODUCE_FOLDER [REPRODUCE_FOLDER ...]
     python benchmarks/diagnose_pendulum.py fit RUN_FOLDER [--iterations 5]
     python benchmarks/diagnose_pendulum.py replay RUN_FOLDER --at ANGLE
@@ -44,7 +45,10 @@ two policies read off the learned critic at each step, over the actor's quadratu
 greedy (argmax Q) and the soft-max mean (the expectation the actor's target has): if these
 are solved long before the actor, the actor lags; if not, the critic is what is missing.
 Each cell: the success fraction of the 30 starts, H if hanging still succeeds, and the
-swing-up time from hanging still ("never" if it never stays up).
+swing-up time from hanging still ("never" if it never stays up). `--task acrobot/balance`
+and `--actor gradient` train that task and actor instead (the greedy and soft-max policies
+are read off its critic on the quadrature grid and temperature of its config, whatever the
+actor); on the acrobot a cell is the success fraction alone.
 
 `milestones`: for each pendulum run (either actor) of an `emrl reproduce` folder, the first
 episode after which >= 90% of the 30 starts succeed, the first after which hanging still
@@ -80,18 +84,18 @@ fails too, V is what is wrong, not the model. Then V(q, 0) - V(0, 0) at q = -0.6
 and the actor's Omega(q, 0) there: the value and the policy across the upright.
 
 `holds`: training as `emrl train` does (the same seed, the same run: NumPy's BLAS is held to
-one thread, as there; the other subcommands do not hold it, so their runs are not `emrl
-train`'s to the bit). After each episode it prints the evaluation's success fraction and, of
-its 31 rollouts, how many end held still (|qdot| < 0.05 rad/s over the last 2 s), the angles
-they are held at and the torque that holds them there: whether a policy that fails the success
-test has lost the swing-up, or holds the pole a little off the upright, outside the test's 0.2
-rad. Beside them: the actor's torque upright at rest, Omega(0, 0); and at rest upright and at
-rest at the median held angle, the critic's V next to the deterministic policy's own discounted
-return from there (7 s, the discount of the config), and the mean return of 32 rollouts of the
-stochastic actor as it acts in training (each draw held `hold` steps): how far V is off the
-value of the deterministic policy and of the exploring one it learns from, at the top and
-where the pole is held. With `--run` (repeatable), the same
-columns for each run folder's saved agent instead, without training (`--set` is then unused).
+one thread, as there, and in `critic`; the other subcommands do not hold it, so their runs are
+not `emrl train`'s to the bit). After each episode it prints the evaluation's success fraction
+and, of its 31 rollouts, how many end held still (|qdot| < 0.05 rad/s over the last 2 s), the
+angles they are held at and the torque that holds them there: whether a policy that fails the
+success test has lost the swing-up, or holds the pole a little off the upright, outside the
+test's 0.2 rad. Beside them: the actor's torque upright at rest, Omega(0, 0); and at rest
+upright and at rest at the median held angle, the critic's V next to the deterministic policy's
+own discounted return from there (7 s, the discount of the config), and the mean return of 32
+rollouts of the stochastic actor as it acts in training (each draw held `hold` steps): how far
+V is off the value of the deterministic policy and of the exploring one it learns from, at the
+top and where the pole is held. With `--run` (repeatable), the same columns for each run
+folder's saved agent instead, without training (`--set` is then unused).
 """
 
 import argparse
@@ -320,32 +324,47 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str,
               f"{misfit:.2f} from its target (RMSE)", flush=True)
 
 
-def _pendulum_training(seed: int, overrides: dict):
-    """A fresh default learner on the pendulum as `emrl train` starts it: (config, generator,
-    training env, agent, evaluation env)."""
-    cfg = config_lib.with_overrides(config_lib.default_config("pendulum", "swingup"), overrides)
+def _pendulum_training(seed: int, overrides: dict, task: str = "pendulum/swingup",
+                       actor: str = "softmax"):
+    """A fresh default learner as `emrl train` starts it (the pendulum's unless told): (config,
+    generator, training env, agent, evaluation env)."""
+    domain, name = task.split("/")
+    cfg = config_lib.with_overrides(config_lib.default_config(domain, name, actor=actor),
+                                    overrides)
     rng, env = run.training_start(cfg, seed)
-    return cfg, rng, env, Agent(cfg, env.physics.torque_limit()), suite.load("pendulum",
-                                                                             "swingup")
+    return cfg, rng, env, Agent(cfg, env.physics.torque_limit()), suite.load(domain, name)
+
+
+def _target_policy(agent: Agent, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The soft-max (14) of the agent's critic on its quadrature grid of u, whatever its actor:
+    the grid (J,) and pi(u_j|x), (T, J)."""
+    cfg = agent.config
+    grid = quadrature_grid(agent.actor.torque_limit, cfg.quadrature_points)
+    return grid, softmax_policy(agent.critic.q_grid(states, grid), cfg.temperature)
 
 
 def _greedy_in_q(agent: Agent):
     """The policy argmax_u Q(x, u) over the actor's quadrature grid (largest pi = largest Q)."""
     def greedy(states):
-        grid, pi = agent.actor.target_policy(states, agent.critic)
+        grid, pi = _target_policy(agent, states)
         return grid[np.argmax(pi, axis=1)][:, None]
     return greedy
 
 
-def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
-    _, rng, env, agent, eval_env = _pendulum_training(seed, overrides)
+@threadpool_limits.wrap(limits=1)  # as run.train, so that the run is `emrl train`'s
+def critic_policies(episodes: int, seed: int, overrides: dict, task: str = "pendulum/swingup",
+                    actor: str = "softmax") -> None:
+    _, rng, env, agent, eval_env = _pendulum_training(seed, overrides, task, actor)
+    domain = task.split("/")[0]
     greedy = _greedy_in_q(agent)
 
     def softmax_mean(states):
-        grid, pi = agent.actor.target_policy(states, agent.critic)
+        grid, pi = _target_policy(agent, states)
         return (pi @ grid)[:, None]
 
     def cell(result):
+        if domain != "pendulum":
+            return f"{result.success_fraction:.2f}"
         swingup = ("never" if math.isinf(result.swingup_time)
                    else f"{result.swingup_time:4.1f}s")
         return f"{result.success_fraction:.2f} {'H' if result.hanging_success else '-'} {swingup}"
@@ -353,7 +372,7 @@ def critic_policies(episodes: int, seed: int, overrides: dict) -> None:
     print("episode   actor              greedy Q           soft-max mean of Q")
     for number in range(1, episodes + 1):
         agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
-        results = [evaluation.evaluate(eval_env, "pendulum", policy)
+        results = [evaluation.evaluate(eval_env, domain, policy)
                    for policy in (agent.deterministic_policy, greedy, softmax_mean)]
         print(f"{number:>7}   " + "   ".join(f"{cell(r):<16}" for r in results), flush=True)
 
@@ -563,6 +582,9 @@ def main() -> None:
     critic_parser.add_argument("--episodes", type=int, default=30)
     critic_parser.add_argument("--seed", type=int, default=0)
     critic_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    critic_parser.add_argument("--task", default="pendulum/swingup",
+                               choices=("pendulum/swingup", "acrobot/balance"))
+    critic_parser.add_argument("--actor", default="softmax", choices=("softmax", "gradient"))
     milestones_parser = commands.add_parser("milestones")
     milestones_parser.add_argument("folders", nargs="+")
     upright_parser = commands.add_parser("upright")
@@ -600,7 +622,8 @@ def main() -> None:
             oracle(args.episodes, args.seed, config_lib.parse_overrides(args.set), args.task,
                    args.follow, args.extra_starts)
         else:
-            critic_policies(args.episodes, args.seed, config_lib.parse_overrides(args.set))
+            critic_policies(args.episodes, args.seed, config_lib.parse_overrides(args.set),
+                            args.task, args.actor)
     except ValueError as error:  # a bad folder or --set: one line, not a traceback
         raise SystemExit(f"diagnose_pendulum.py: {error}") from None
 

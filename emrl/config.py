@@ -98,6 +98,10 @@ class AgentConfig:
     # not finite, is discarded and the critic keeps its last fit; 0: every fit is kept [here]
     value_gradient_bound: float = 0.0  # > 0: a DHP fit whose largest coefficient exceeds
     # this is discarded as well (huge fits that do not grow); 0: no bound [here]
+    value_gradient_stable: bool = False  # a DHP fit whose soft-max policy, fitted affine at
+    # its states, makes the affine model's closed loop unstable (spectral radius >= 1) is
+    # discarded as well: on acrobot tuning seed 64 (gradient actor) the fields after which
+    # nothing balanced had radii 1.3-41, those of solved episodes 0.85-0.92 [here]
     value_gradient_angle: float = 0.25  # rad: the affine model's transitions, every angle
     # within this [here]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]

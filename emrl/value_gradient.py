@@ -11,7 +11,9 @@ gamma^k, x'), refitted after every episode:
   with u the soft-max (14) target mean of the current Q; dV/dx = 0 past a fall (terminal).
   Where no action holds the model's closed loop the rounds diverge; with
   `value_gradient_growth` (the acrobot's default 2) such a fit is discarded for the last one,
-  and with `value_gradient_bound` (the acrobot's default 1e6) one whose field ends huge.
+  and with `value_gradient_bound` (the acrobot's default 1e6) one whose field ends huge;
+  with `value_gradient_stable`, one whose soft-max policy, fitted affine at those states,
+  leaves the model's linear closed loop unstable (spectral radius >= 1).
 Q's differences along u are the field's integral along the model's line of outcomes, which is
 all the soft-max sees.
 
@@ -244,13 +246,18 @@ class ValueGradientCritic(Critic):
         rewards, start = _rewards_and_starts(model, np.repeat(states, grid.size, axis=0),
                                              grid_actions)
         solve = np.linalg.pinv(LinearField.design(states, cfg))
-        field = LinearField(cfg, np.zeros((states.shape[1] + 1, states.shape[1])))
-        sizes = np.empty(cfg.value_gradient_rounds)  # the field's largest coefficient
-        for round_ in range(cfg.value_gradient_rounds):
+
+        def target_actions(field: LinearField) -> np.ndarray:
+            """u of (14), held: the soft-max mean of Q on the grid at `states`."""
             # Q on the grid but for V(x^'(x, 0)), a constant per state the soft-max ignores
             q = (rewards + discount * _rise(model, field, start, grid_actions)).reshape(
                 -1, grid.size)
-            actions = softmax_policy(q, cfg.temperature) @ grid  # u of (14), held
+            return softmax_policy(q, cfg.temperature) @ grid
+
+        field = LinearField(cfg, np.zeros((states.shape[1] + 1, states.shape[1])))
+        sizes = np.empty(cfg.value_gradient_rounds)  # the field's largest coefficient
+        for round_ in range(cfg.value_gradient_rounds):
+            actions = target_actions(field)
             _, after = model.outcome(states, actions)
             field = LinearField(cfg, solve @ (model.reward_slope(states, actions)  # DHP
                                               + discount * field(after) @ model.state_slope.T))
@@ -262,6 +269,9 @@ class ValueGradientCritic(Critic):
             return None  # diverging: no action holds the model's closed loop under discount
         if cfg.value_gradient_bound > 0 and not sizes[-1] <= cfg.value_gradient_bound:
             return None  # huge, though perhaps not growing (or not finite)
+        if cfg.value_gradient_stable and not _closed_loop_radius(
+                model, states, target_actions(field)) < 1.0:
+            return None  # its own policy does not hold the model's closed loop
         return field
 
     # ----------------------------------------------------------------- files
@@ -295,6 +305,19 @@ class ValueGradientCritic(Critic):
 def near_upright(states: np.ndarray, scale: np.ndarray, radius: float) -> np.ndarray:
     """The states (N, S) within `radius` of the upright, |x / state_scale| <= radius."""
     return states[np.linalg.norm(states / scale, axis=1) <= radius]
+
+
+def _closed_loop_radius(model: AffineModel, states: np.ndarray, actions: np.ndarray) -> float:
+    """The spectral radius of the model's closed loop, x' - x* ~ (state_slope + K b')' (x -
+    x*), under u = k + K x fitted to `actions` (N,) at `states` (N, S) by least squares, b
+    the model's dx'/du: below 1, the policy holds the model's linearised loop; inf for
+    actions not finite."""
+    if not np.isfinite(actions).all():
+        return np.inf
+    design = np.concatenate([np.ones((states.shape[0], 1)), states], axis=1)
+    gain = np.linalg.lstsq(design, actions, rcond=None)[0][1:]
+    loop = model.state_slope + np.outer(gain, model.action_direction)
+    return float(np.abs(np.linalg.eigvals(loop)).max())
 
 
 def _rewards_and_starts(model: AffineModel, states: np.ndarray,

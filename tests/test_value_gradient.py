@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from emrl import value_gradient
 from emrl.agent import Agent
 from emrl.config import default_config, with_overrides
 from emrl.value_gradient import AffineModel, LinearField, Quadratic, ValueGradientCritic
@@ -155,6 +156,35 @@ def test_a_dhp_fit_above_the_bound_is_discarded_and_the_last_one_kept():
     fresh.buffer = steerable
     fresh.fit()
     assert not fresh.ready  # no fit within the bound yet
+
+
+def test_a_dhp_fit_whose_policy_leaves_the_models_loop_unstable_is_discarded():
+    config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
+                                 value_gradient_near=1.0, value_gradient_angle=1.0,
+                                 value_gradient_growth=0.0, value_gradient_bound=0.0)
+    assert not config.value_gradient_stable
+    rng = np.random.default_rng(5)
+    steerable, a, b, q, r = _linear_system(rng, 5.0, 400)
+    adrift, *_ = _linear_system(rng, 5.0, 400, authority=1e-3)  # the torque cannot hold it
+    free, checked = (ValueGradientCritic(dataclasses.replace(
+        config, value_gradient_stable=stable), 5.0) for stable in (False, True))
+    for critic in (free, checked):
+        critic.buffer = steerable
+        critic.fit()
+    np.testing.assert_array_equal(checked.field.coefficients, free.field.coefficients)
+    discount = config.gamma ** config.hold
+    p = _riccati(a, b, q, r, discount)
+    gain = discount * (b @ p @ a) / (r + discount * b @ p @ b)  # u = -gain x holds the loop
+    x = steerable[:50, :4]
+    radius = value_gradient._closed_loop_radius
+    assert radius(checked.model, x, -x @ gain) < 1.0 < radius(checked.model, x, x @ gain)
+    assert radius(checked.model, x, np.full(50, np.nan)) == np.inf
+    kept = checked.field.coefficients
+    for critic in (free, checked):
+        critic.buffer = adrift
+        critic.fit()
+    assert free.field.coefficients is not kept  # the unchecked critic takes the new fit
+    assert checked.field.coefficients is kept
 
 
 def test_the_critic_waits_for_near_states_and_the_actor_with_it():
