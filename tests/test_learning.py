@@ -26,7 +26,12 @@ The acrobot is learned by the value-gradient critic (`--critic value_gradient`),
 (too few states near the upright), then the deterministic actor balances all 30 evaluation
 starts after episodes 4-14, its mean evaluation return 961-966 (the LQR's 965); discarding
 diverging DHP fits (`value_gradient_growth=2`, 2026-12-17) leaves this run as it was, and so
-does the bound on a fit's size (`value_gradient_bound=1e6`, 2026-12-18). The acrobot
+does the bound on a fit's size (`value_gradient_bound=1e6`, 2026-12-18). With the soft-max
+actor's exploration floor of 4 N m (2026-12-18) it balances 60%, 57%, 97% and 93% of the
+starts after episodes 4-7 and all of them after episodes 8-40 (mean evaluation return 953-963
+after 8-16); the stability check on DHP fits (`value_gradient_stable`, the same day) leaves
+that run as it was, to the bit (`emrl train acrobot balance --seed 20 --episodes 40`, and
+the same with `--set value_gradient_stable=false`). The acrobot
 with the V + model critic (`--critic best`, its default until 2026-12-16) balances nothing
 (README); its test checks that a
 short run stays finite with bounded units and is evaluated, not a learned return.
