@@ -112,7 +112,8 @@ def test_affine_model_recovers_a_linear_system_and_dhp_its_riccati_value():
 def test_a_dhp_fit_that_diverges_is_discarded_by_the_growth_bound():
     config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
                                  value_gradient_near=1.0, value_gradient_angle=1.0,
-                                 value_gradient_bound=0.0)  # the growth guard alone
+                                 value_gradient_bound=0.0,
+                                 value_gradient_stable=False)  # the growth guard alone
     rng = np.random.default_rng(5)
     steerable, *_ = _linear_system(rng, 5.0, 400)
     adrift, *_ = _linear_system(rng, 5.0, 400, authority=1e-3)  # the torque cannot hold it
@@ -133,7 +134,7 @@ def test_a_dhp_fit_that_diverges_is_discarded_by_the_growth_bound():
 def test_a_dhp_fit_above_the_bound_is_discarded_and_the_last_one_kept():
     config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
                                  value_gradient_near=1.0, value_gradient_angle=1.0,
-                                 value_gradient_bound=0.0)
+                                 value_gradient_bound=0.0, value_gradient_stable=False)
     assert default_config("acrobot", "balance").value_gradient_bound == 1e6
     rng = np.random.default_rng(5)
     steerable, *_ = _linear_system(rng, 5.0, 400)
@@ -161,8 +162,8 @@ def test_a_dhp_fit_above_the_bound_is_discarded_and_the_last_one_kept():
 def test_a_dhp_fit_whose_policy_leaves_the_models_loop_unstable_is_discarded():
     config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
                                  value_gradient_near=1.0, value_gradient_angle=1.0,
-                                 value_gradient_growth=0.0, value_gradient_bound=0.0)
-    assert not config.value_gradient_stable
+                                 value_gradient_growth=0.0, value_gradient_bound=0.0,
+                                 value_gradient_stable=False)  # the stability check alone
     rng = np.random.default_rng(5)
     steerable, a, b, q, r = _linear_system(rng, 5.0, 400)
     adrift, *_ = _linear_system(rng, 5.0, 400, authority=1e-3)  # the torque cannot hold it
@@ -188,7 +189,10 @@ def test_a_dhp_fit_whose_policy_leaves_the_models_loop_unstable_is_discarded():
 
 
 def test_the_critic_waits_for_near_states_and_the_actor_with_it():
-    config = default_config("acrobot", "balance", critic="value_gradient")
+    # without the stability check: on 50 states this small the soft-max of T = 0.5 is nearly
+    # flat, its policy too weak to hold the unstable toy system, so the check discards the fit
+    config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
+                                 value_gradient_stable=False)
     agent = Agent(config, 5.0)
     assert agent.nets().keys() == {"actor"} and agent.critic.n_units == 0
     assert not agent.critic.ready
