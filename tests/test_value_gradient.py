@@ -180,11 +180,11 @@ def test_a_dhp_fit_whose_policy_leaves_the_models_loop_unstable_is_discarded():
     radius = value_gradient._closed_loop_radius
     assert radius(checked.model, x, -x @ gain) < 1.0 < radius(checked.model, x, x @ gain)
     assert radius(checked.model, x, np.full(50, np.nan)) == np.inf
-    kept = checked.field.coefficients
+    kept, taken = checked.field.coefficients, free.field.coefficients
     for critic in (free, checked):
         critic.buffer = adrift
         critic.fit()
-    assert free.field.coefficients is not kept  # the unchecked critic takes the new fit
+    assert free.field.coefficients is not taken  # the unchecked critic takes the new fit
     assert checked.field.coefficients is kept
 
 
