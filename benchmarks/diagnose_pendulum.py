@@ -48,7 +48,12 @@ Each cell: the success fraction of the 30 starts, H if hanging still succeeds, a
 swing-up time from hanging still ("never" if it never stays up). `--task acrobot/balance`
 and `--actor gradient` train that task and actor instead (the greedy and soft-max policies
 are read off its critic on the quadrature grid and temperature of its config, whatever the
-actor); on the acrobot a cell is the success fraction alone.
+actor); on the acrobot a cell is the success fraction alone. With the value-gradient critic
+(the acrobot's) three more columns: whether its DHP field is new after the episode or kept
+from before (a fit discarded), the spectral radius of its affine model's closed loop under
+the field's soft-max policy fitted affine at the buffer's near-upright states (as
+`value_gradient_stable` computes it: below 1, the policy holds the model's linear loop), and
+that policy's largest |u| there.
 
 `milestones`: for each pendulum run (either actor) of an `emrl reproduce` folder, the first
 episode after which >= 90% of the 30 starts succeed, the first after which hanging still
@@ -109,10 +114,11 @@ from threadpoolctl import threadpool_limits
 
 import suite
 from emrl import config as config_lib
-from emrl import evaluation, reproduce, run
+from emrl import evaluation, reproduce, run, value_gradient
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from emrl.critic import fallen, quadrature_grid, softmax_policy
+from emrl.value_gradient import near_upright
 from suite import rollout
 from suite.common import wrap_angle
 from suite.controllers import AcrobotLQR
@@ -369,12 +375,33 @@ def critic_policies(episodes: int, seed: int, overrides: dict, task: str = "pend
                    else f"{result.swingup_time:4.1f}s")
         return f"{result.success_fraction:.2f} {'H' if result.hanging_success else '-'} {swingup}"
 
-    print("episode   actor              greedy Q           soft-max mean of Q")
+    fields = agent.config.value_gradient
+    print("episode   actor              greedy Q           soft-max mean of Q"
+          + ("  field  loop radius  max |u|" if fields else ""))
+    last_field = None
     for number in range(1, episodes + 1):
         agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
         results = [evaluation.evaluate(eval_env, domain, policy)
                    for policy in (agent.deterministic_policy, greedy, softmax_mean)]
-        print(f"{number:>7}   " + "   ".join(f"{cell(r):<16}" for r in results), flush=True)
+        line = f"{number:>7}   " + "   ".join(f"{cell(r):<16}" for r in results)
+        if fields and agent.critic.ready:
+            line += "  " + _field_loop(agent, last_field)
+            last_field = agent.critic.field
+        print(line, flush=True)
+
+
+def _field_loop(agent: Agent, last_field) -> str:
+    """The value-gradient critic's field, new or kept since `last_field`, the spectral radius
+    of its model's closed loop under the field's soft-max policy at the buffer's DHP states
+    (as `value_gradient_stable` computes it), and that policy's largest |u| there."""
+    critic, cfg = agent.critic, agent.config
+    states = near_upright(critic.buffer[:, :critic.state_scale.size], critic.state_scale,
+                          cfg.value_gradient_near)
+    grid, pi = _target_policy(agent, states)
+    actions = pi @ grid
+    radius = value_gradient._closed_loop_radius(critic.model, states, actions)
+    return (f"{'new' if critic.field is not last_field else 'kept':<5} {radius:11.3f} "
+            f"{np.abs(actions).max():8.1f}")
 
 
 def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
