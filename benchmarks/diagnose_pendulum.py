@@ -118,7 +118,6 @@ from emrl import evaluation, reproduce, run, value_gradient
 from emrl.actor import SoftmaxActor
 from emrl.agent import Agent
 from emrl.critic import fallen, quadrature_grid, softmax_policy
-from emrl.value_gradient import near_upright
 from suite import rollout
 from suite.common import wrap_angle
 from suite.controllers import AcrobotLQR
@@ -330,7 +329,7 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str,
               f"{misfit:.2f} from its target (RMSE)", flush=True)
 
 
-def _pendulum_training(seed: int, overrides: dict, task: str = "pendulum/swingup",
+def _training(seed: int, overrides: dict, task: str = "pendulum/swingup",
                        actor: str = "softmax"):
     """A fresh default learner as `emrl train` starts it (the pendulum's unless told): (config,
     generator, training env, agent, evaluation env)."""
@@ -360,7 +359,7 @@ def _greedy_in_q(agent: Agent):
 @threadpool_limits.wrap(limits=1)  # as run.train, so that the run is `emrl train`'s
 def critic_policies(episodes: int, seed: int, overrides: dict, task: str = "pendulum/swingup",
                     actor: str = "softmax") -> None:
-    _, rng, env, agent, eval_env = _pendulum_training(seed, overrides, task, actor)
+    _, rng, env, agent, eval_env = _training(seed, overrides, task, actor)
     domain = task.split("/")[0]
     greedy = _greedy_in_q(agent)
 
@@ -395,8 +394,8 @@ def _field_loop(agent: Agent, last_field) -> str:
     of its model's closed loop under the field's soft-max policy at the buffer's DHP states
     (as `value_gradient_stable` computes it), and that policy's largest |u| there."""
     critic, cfg = agent.critic, agent.config
-    states = near_upright(critic.buffer[:, :critic.state_scale.size], critic.state_scale,
-                          cfg.value_gradient_near)
+    states = value_gradient.near_upright(critic.buffer[:, :critic.state_scale.size],
+                                         critic.state_scale, cfg.value_gradient_near)
     grid, pi = _target_policy(agent, states)
     actions = pi @ grid
     radius = value_gradient._closed_loop_radius(critic.model, states, actions)
@@ -405,7 +404,7 @@ def _field_loop(agent: Agent, last_field) -> str:
 
 
 def upright(episodes: int, seed: int, overrides: dict[str, str]) -> None:
-    cfg, rng, env, agent, eval_env = _pendulum_training(seed, overrides)
+    cfg, rng, env, agent, eval_env = _training(seed, overrides)
     greedy = _greedy_in_q(agent)
     grid = quadrature_grid(agent.torque_limit, cfg.quadrature_points)
     # each u held for one hold on the real pendulum, then the learned V
@@ -443,7 +442,7 @@ def holds(episodes: int, seed: int, overrides: dict[str, str], folders: list[str
             loaded = run.load_agent(folder)
             print(f"{loaded.episode:>7} {_held(eval_env, loaded.agent)}  {folder}")
         return
-    _, rng, env, agent, _ = _pendulum_training(seed, overrides)
+    _, rng, env, agent, _ = _training(seed, overrides)
     for number in range(1, episodes + 1):
         agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
         print(f"{number:>7} {_held(eval_env, agent)}", flush=True)
