@@ -330,7 +330,7 @@ def oracle(episodes: int, seed: int, overrides: dict, task: str, follow: str,
 
 
 def _training(seed: int, overrides: dict, task: str = "pendulum/swingup",
-                       actor: str = "softmax"):
+              actor: str = "softmax"):
     """A fresh default learner as `emrl train` starts it (the pendulum's unless told): (config,
     generator, training env, agent, evaluation env)."""
     domain, name = task.split("/")
@@ -340,18 +340,10 @@ def _training(seed: int, overrides: dict, task: str = "pendulum/swingup",
     return cfg, rng, env, Agent(cfg, env.physics.torque_limit()), suite.load(domain, name)
 
 
-def _target_policy(agent: Agent, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The soft-max (14) of the agent's critic on its quadrature grid of u, whatever its actor:
-    the grid (J,) and pi(u_j|x), (T, J)."""
-    cfg = agent.config
-    grid = quadrature_grid(agent.actor.torque_limit, cfg.quadrature_points)
-    return grid, softmax_policy(agent.critic.q_grid(states, grid), cfg.temperature)
-
-
 def _greedy_in_q(agent: Agent):
     """The policy argmax_u Q(x, u) over the actor's quadrature grid (largest pi = largest Q)."""
     def greedy(states):
-        grid, pi = _target_policy(agent, states)
+        grid, pi = agent.actor.target_policy(states, agent.critic)
         return grid[np.argmax(pi, axis=1)][:, None]
     return greedy
 
@@ -364,7 +356,7 @@ def critic_policies(episodes: int, seed: int, overrides: dict, task: str = "pend
     greedy = _greedy_in_q(agent)
 
     def softmax_mean(states):
-        grid, pi = _target_policy(agent, states)
+        grid, pi = agent.actor.target_policy(states, agent.critic)
         return (pi @ grid)[:, None]
 
     def cell(result):
@@ -393,12 +385,11 @@ def _field_loop(agent: Agent, last_field) -> str:
     """The value-gradient critic's field, new or kept since `last_field`, the spectral radius
     of its model's closed loop under the field's soft-max policy at the buffer's DHP states
     (as `value_gradient_stable` computes it), and that policy's largest |u| there."""
-    critic, cfg = agent.critic, agent.config
-    states = value_gradient.near_upright(critic.buffer[:, :critic.state_scale.size],
-                                         critic.state_scale, cfg.value_gradient_near)
-    grid, pi = _target_policy(agent, states)
+    critic = agent.critic
+    states = critic.near_states()
+    grid, pi = agent.actor.target_policy(states, critic)
     actions = pi @ grid
-    radius = value_gradient._closed_loop_radius(critic.model, states, actions)
+    radius = value_gradient.closed_loop_radius(critic.model, states, actions)
     return (f"{'new' if critic.field is not last_field else 'kept':<5} {radius:11.3f} "
             f"{np.abs(actions).max():8.1f}")
 

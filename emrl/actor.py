@@ -38,6 +38,14 @@ class _NGnetActor:
         """The actor's network by name, for saving."""
         return {"actor": self.net}
 
+    def target_policy(self, states: np.ndarray, critic: Critic) -> tuple[np.ndarray, ...]:
+        """The soft-max (14) of the critic on the quadrature grid of u: the grid (J,) and
+        pi(u_j|x) normalised per state, (T, J). The soft-max actor's target; for the gradient
+        actor, what its critic would give one."""
+        cfg = self.config
+        grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
+        return grid, softmax_policy(critic.q_grid(states, grid), cfg.temperature)
+
 
 class SoftmaxActor(_NGnetActor):
     """Stochastic NGnet actor fitted to the soft-max policy pi(u|x) ~ exp(Q(x, u)/T) (14)."""
@@ -48,13 +56,6 @@ class SoftmaxActor(_NGnetActor):
         u = float(self.net.sample(x, rng)[0, 0])
         return (float(np.clip(u, -self.torque_limit, self.torque_limit)),
                 float(self.net.log_conditional(x, [[u]])[0]))
-
-    def target_policy(self, states: np.ndarray, critic: Critic) -> tuple[np.ndarray, ...]:
-        """The soft-max (14) of the critic on the quadrature grid of u: the grid (J,) and
-        pi(u_j|x) normalised per state, (T, J)."""
-        cfg = self.config
-        grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
-        return grid, softmax_policy(critic.q_grid(states, grid), cfg.temperature)
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
               critic: Critic, rng: np.random.Generator) -> dict[str, float]:

@@ -223,8 +223,7 @@ class ValueGradientCritic(Critic):
         """Refits the model and the field on the buffer's transitions (x, u, R, gamma^k, x');
         keeps the last fit while too few states are near the upright."""
         cfg = self.config
-        near = near_upright(self.buffer[:, :self.state_scale.size], self.state_scale,
-                            cfg.value_gradient_near)
+        near = self.near_states()
         if near.shape[0] < cfg.value_gradient_min_states:
             return
         model = AffineModel.fit(self.buffer, self.state_scale, self.torque_limit,
@@ -234,6 +233,11 @@ class ValueGradientCritic(Critic):
         field = self._dual_heuristic(model, near)
         if field is not None:
             self.model, self.field = model, field
+
+    def near_states(self) -> np.ndarray:
+        """The buffer's states within `value_gradient_near` of the upright: DHP's states."""
+        return near_upright(self.buffer[:, :self.state_scale.size], self.state_scale,
+                            self.config.value_gradient_near)
 
     def _dual_heuristic(self, model: AffineModel, states: np.ndarray) -> LinearField | None:
         """`value_gradient_rounds` rounds of DHP value iteration at `states`, from dV/dx = 0;
@@ -269,7 +273,7 @@ class ValueGradientCritic(Critic):
             return None  # diverging: no action holds the model's closed loop under discount
         if cfg.value_gradient_bound > 0 and not sizes[-1] <= cfg.value_gradient_bound:
             return None  # huge, though perhaps not growing (or not finite)
-        if cfg.value_gradient_stable and not _closed_loop_radius(
+        if cfg.value_gradient_stable and not closed_loop_radius(
                 model, states, target_actions(field)) < 1.0:
             return None  # its own policy does not hold the model's closed loop
         return field
@@ -307,7 +311,7 @@ def near_upright(states: np.ndarray, scale: np.ndarray, radius: float) -> np.nda
     return states[np.linalg.norm(states / scale, axis=1) <= radius]
 
 
-def _closed_loop_radius(model: AffineModel, states: np.ndarray, actions: np.ndarray) -> float:
+def closed_loop_radius(model: AffineModel, states: np.ndarray, actions: np.ndarray) -> float:
     """The spectral radius of the model's closed loop, x' - x* ~ (state_slope + K b')' (x -
     x*), under u = k + K x fitted to `actions` (N,) at `states` (N, S) by least squares, b
     the model's dx'/du: below 1, the policy holds the model's linearised loop; inf for

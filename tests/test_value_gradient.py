@@ -177,7 +177,7 @@ def test_a_dhp_fit_whose_policy_leaves_the_models_loop_unstable_is_discarded():
     p = _riccati(a, b, q, r, discount)
     gain = discount * (b @ p @ a) / (r + discount * b @ p @ b)  # u = -gain x holds the loop
     x = steerable[:50, :4]
-    radius = value_gradient._closed_loop_radius
+    radius = value_gradient.closed_loop_radius
     assert radius(checked.model, x, -x @ gain) < 1.0 < radius(checked.model, x, x @ gain)
     assert radius(checked.model, x, np.full(50, np.nan)) == np.inf
     kept, taken = checked.field.coefficients, free.field.coefficients
