@@ -248,6 +248,9 @@ class AgentConfig:
         ridge=1e-2, min_variance=1e-4)  # V's ridge, pendulum, 2026-12-18: 1e-3 steadier and
     # slower (tuning seeds 68-99: 32 / 32 solved, sum of episodes to success 493 against 430,
     # last-10 success 1.00 against 0.91; 3e-3: 15 / 16 on 40-47 + 60-67; docs/findings.md)
+    late_ridge: float = 0.0  # > 0: V's ridge (critic_net.ridge) becomes this after
+    # `late_ridge_episode` learning episodes, all of V's units re-solved then; 0: never [here]
+    late_ridge_episode: int = 15  # see late_ridge [here]
     model_net: NGnetConfig = NGnetConfig(  # (x, u) -> (x' - x, R) of a held action [here]
         init_width=0.25, init_variance=0.01, prior_samples=1.0, produce_distance=2.0,
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.999,
@@ -293,6 +296,8 @@ class AgentConfig:
                              "use --critic value_gradient")
         if self.restarts and not self.fall_angle:
             raise ValueError("restarts needs fall_angle > 0 (a fall is what starts the next)")
+        if self.late_ridge and (not self.advantage_critic or self.value_gradient):
+            raise ValueError("late_ridge needs a V net (advantage_critic, not value_gradient)")
         if self.model_depth > 1 and not self.advantage_model:
             raise ValueError("model_depth > 1 needs advantage_model (it looks ahead on the model)")
         if self.actor_replay and self.actor == "softmax" and self.actor_fit != "quadrature":
@@ -344,6 +349,9 @@ class AgentConfig:
             "value_gradient_growth": self.value_gradient_growth >= 0 and (
                 self.value_gradient_growth == 0 or self.value_gradient_rounds >= 20),
             "mirror_angle": self.mirror_angle > 0,
+            "late_ridge": self.late_ridge >= 0,
+            "late_ridge_episode": isinstance(self.late_ridge_episode, int)
+            and self.late_ridge_episode >= 0,
             "state_scale": len(self.state_scale) > 0 and all(s > 0 for s in self.state_scale),
         }
         for name, ok in checks.items():

@@ -56,6 +56,7 @@ class Critic:
         # With `model_step`, the last advantage_buffer x hold control steps (x, u, r, x'):
         # the step model's data.
         self.step_buffer = np.zeros((0, 2 * state_dim + 2))
+        self.episodes = 0  # episodes replayed so far (`late_ridge`)
 
     def _networks(self) -> tuple[NGnet | None, NGnet | None, NGnet | None]:
         """Q (or A in the V + A form), V and the model, None where the form has none."""
@@ -235,6 +236,10 @@ class Critic:
         `value_replay_lambda` (cut where the buffer's episodes end).
         """
         cfg = self.config
+        self.episodes += 1
+        if (cfg.late_ridge and self.episodes > cfg.late_ridge_episode
+                and self.v_net.config.ridge != cfg.late_ridge):
+            self.v_net.set_ridge(cfg.late_ridge)
         steps = joined_steps(episodes, cfg)
         self._extend_buffer(steps)
         states, next_states = steps["states"], steps["next_states"]
@@ -355,13 +360,17 @@ class Critic:
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         """What the critic holds besides its networks, for agent.npz: its buffers."""
-        return {"critic_buffer": self.buffer, "critic_step_buffer": self.step_buffer}
+        return {"critic_buffer": self.buffer, "critic_step_buffer": self.step_buffer,
+                "critic_episodes": np.array(self.episodes)}
 
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        """Inverse of `state_arrays`; files from before model_step lack the step buffer."""
+        """Inverse of `state_arrays`; files from before model_step lack the step buffer, and
+        those from before late_ridge the episode count."""
         self.buffer = np.array(arrays["critic_buffer"], dtype=float)
         if "critic_step_buffer" in arrays:
             self.step_buffer = np.array(arrays["critic_step_buffer"], dtype=float)
+        if "critic_episodes" in arrays:
+            self.episodes = int(arrays["critic_episodes"])
 
 
 def joined_steps(episodes: list[dict[str, np.ndarray]],

@@ -248,6 +248,12 @@ class NGnet:
             for name, value in zip(self._PARAMETERS, self._solve(self._stats[units])):
                 getattr(self, name)[units] = value
 
+    def set_ridge(self, ridge: float) -> None:
+        """The covariance ridge (NGnetConfig.ridge) changed, every unit re-solved (8), (9)."""
+        self.config = dataclasses.replace(self.config, ridge=ridge)
+        if self.n_units:
+            self._m_step()
+
     # ----------------------------------------------------------------- E-step
     def _augment(self, x: np.ndarray) -> np.ndarray:
         """x~ = (x', 1)' for a batch (T, N) -> (T, K)."""

@@ -392,6 +392,34 @@ def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
         dataclasses.replace(config, value_replay=-1)
 
 
+def test_late_ridge_sets_vs_ridge_from_the_replay_after_its_episode_and_is_saved():
+    config = with_overrides(default_config("pendulum", "swingup"),
+                            {"late_ridge": "1e-3", "late_ridge_episode": "1"})
+    ridges = []
+
+    def check(critic, lengths, x, y, batch_size):
+        ridges.append((len(lengths), critic.v_net.config.ridge))
+
+    replay_two_episodes(config, 3, check)
+    assert {ridge for episode, ridge in ridges if episode == 1} == {1e-2}
+    assert {ridge for episode, ridge in ridges if episode == 2} == {1e-3}
+    critic = Critic(config, 5.0)
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(3)})
+    rng = np.random.default_rng(3)
+    for _ in range(2):
+        data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
+        critic.replay([data], lambda states: np.zeros(len(states)), rng)
+    fresh = NGnet.from_state_dict(critic.v_net.state_dict())  # every unit solved anew
+    states = critic.features(critic.buffer[:, :2])
+    np.testing.assert_array_equal(fresh.predict(states), critic.v_net.predict(states))
+    assert fresh.config.ridge == 1e-3
+    loaded = Critic(config, 5.0)
+    loaded.load_state_arrays(critic.state_arrays())
+    assert loaded.episodes == 2
+    with pytest.raises(ValueError, match="late_ridge needs a V net"):
+        with_overrides(config, {"advantage_critic": "false", "advantage_model": "false"})
+
+
 @pytest.mark.parametrize("target", ["greedy", "softmax"])
 def test_value_target_fits_v_over_the_buffer_toward_the_models_q_on_the_grid(target):
     config = with_overrides(default_config("pendulum", "swingup"),

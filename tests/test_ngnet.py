@@ -212,6 +212,20 @@ def test_save_load_round_trip(tmp_path):
     np.testing.assert_array_equal(loaded.predict(x), net.predict(x))
 
 
+def test_set_ridge_solves_every_unit_with_the_new_ridge():
+    x, y = sample_true_ngnet(np.random.default_rng(11), 500)
+    net = NGnet(2, 1, NGnetConfig(init_width=(0.5, 0.3), ridge=1e-2)).partial_fit(x, y)
+    before = net.predict(x)
+    net.set_ridge(0.3)
+    state = net.state_dict()
+    rebuilt = NGnet.from_state_dict(state)  # solves every unit from its statistics
+    assert rebuilt.config.ridge == 0.3
+    np.testing.assert_array_equal(rebuilt.predict(x), net.predict(x))
+    assert np.abs(net.predict(x) - before).max() > 1e-3
+    with pytest.raises(ValueError, match="ridge"):
+        net.set_ridge(-1.0)
+
+
 def test_load_rejects_bad_files(tmp_path):
     net = NGnet(1, 1)
     net.add_unit([0.0], [1.0])
