@@ -101,8 +101,8 @@ class AgentConfig:
     value_gradient_stable: bool = False  # a DHP fit whose soft-max policy, fitted affine at
     # its states, makes the affine model's closed loop unstable (spectral radius >= 1) is
     # discarded as well: on acrobot tuning seed 64 (gradient actor) the fields after which
-    # nothing balanced had radii 1.3-41, those of solved episodes 0.85-0.92; the acrobot
-    # soft-max actor's default (`_value_gradient`) [here]
+    # nothing balanced had radii 1.3-41, those of solved episodes 0.85-0.92; the acrobot's
+    # default for both actors (`_value_gradient`) [here]
     value_gradient_angle: float = 0.25  # rad: the affine model's transitions, every angle
     # within this [here]
     advantage_critic: bool = True  # Q = V(x) + A(x, u), two NGnets [here, notes]
@@ -430,19 +430,20 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
     success, last-10 success 0.77 / 0.81 / 0.80; docs/findings.md, "The soft-max actor's
     exploration floor"; 64: 16 / 211 / 0.94). A memory of 0.5 in the fit was slower for both
     actors (soft-max 15 / 290 / 0.82 against 16 / 135 / 0.80, gradient 14 / 334 / 0.63
-    against 16 / 216 / 0.76). For the soft-max actor a fit whose policy leaves the model's
-    closed loop unstable is discarded too (`value_gradient_stable`, since 2026-12-18: tuning
+    against 16 / 216 / 0.76). A fit whose policy leaves the model's closed loop unstable is
+    discarded too (`value_gradient_stable`, since 2026-12-18 for the soft-max actor: tuning
     seeds 20-27 + 60-67 16 / 124 / 1.00 against 16 / 135 / 0.80, fresh seeds 100-115 16 / 142
-    / 1.00 against 16 / 166 / 0.89; the gradient actor 15 / 213 / 0.96 against 16 / 216 /
-    0.76 on the tuning seeds, one unsolved, so not for it; docs/findings.md, "Fields that
-    leave the model's loop unstable").
+    / 1.00 against 16 / 166 / 0.89; and, by a rule of its own on fresh seeds 116-131, for the
+    gradient actor: 16 / 202 / 0.98 against 16 / 217 / 0.63, where on the tuning seeds it had
+    given 15 / 213 / 0.96 against 16 / 216 / 0.76; docs/findings.md, "Fields that leave the
+    model's loop unstable").
     Acrobot only (`AgentConfig` checks)."""
     actor_net = dataclasses.replace(config.actor_net, ridge=1e-6)
     softmax = config.actor == "softmax"
     if softmax:
         actor_net = dataclasses.replace(actor_net, min_variance=16.0)
     return dataclasses.replace(config, critic="value_gradient", value_gradient=True,
-                               value_gradient_stable=softmax,
+                               value_gradient_stable=True,
                                online_critic=False, advantage_critic=False,
                                advantage_model=False, replay_sweeps=0, value_replay=0,
                                fall_angle=0.5, restarts=True, periodic_inputs=False,

@@ -243,12 +243,12 @@ def test_the_acrobots_exploration_floor_is_the_value_gradient_soft_max_actors_al
                       ("gradient", "default"): 1e-3, ("gradient", "best"): 1e-3}
 
 
-def test_the_stability_check_on_dhp_fits_is_the_acrobot_soft_max_actors_alone():
+def test_the_stability_check_on_dhp_fits_is_the_value_gradient_critics_for_both_actors():
     checks = {(actor, critic): default_config("acrobot", "balance", actor, critic)
               .value_gradient_stable for actor in ("softmax", "gradient")
               for critic in ("default", "best")}
     assert checks == {("softmax", "default"): True, ("softmax", "best"): False,
-                      ("gradient", "default"): False, ("gradient", "best"): False}
+                      ("gradient", "default"): True, ("gradient", "best"): False}
 
 
 def test_config_overrides_and_validation():
