@@ -247,9 +247,11 @@ class AgentConfig:
         delete_count=0.0, max_units=300, discount_a=0.999, max_discount=0.99,
         ridge=1e-2, min_variance=1e-4)  # V's ridge, pendulum, 2026-12-18: 1e-3 steadier and
     # slower (tuning seeds 68-99: 32 / 32 solved, sum of episodes to success 493 against 430,
-    # last-10 success 1.00 against 0.91; 3e-3: 15 / 16 on 40-47 + 60-67; docs/findings.md)
+    # last-10 success 1.00 against 0.91; 3e-3: 15 / 16 on 40-47 + 60-67; docs/findings.md);
+    # the pendulum's soft-max actor gets 1e-3 after 15 episodes (`late_ridge`)
     late_ridge: float = 0.0  # > 0: V's ridge (critic_net.ridge) becomes this after
-    # `late_ridge_episode` learning episodes, all of V's units re-solved then; 0: never [here]
+    # `late_ridge_episode` learning episodes, all of V's units re-solved then; 0: never. The
+    # pendulum's soft-max actor: 1e-3 (`_TASK_DEFAULTS`) [here]
     late_ridge_episode: int = 15  # see late_ridge [here]
     model_net: NGnetConfig = NGnetConfig(  # (x, u) -> (x' - x, R) of a held action [here]
         init_width=0.25, init_variance=0.01, prior_samples=1.0, produce_distance=2.0,
@@ -410,7 +412,7 @@ def _faithful(config: AgentConfig) -> AgentConfig:
                                advantage_critic=False,
                                actor_fit="importance", replay_batch=1, actor_batch=1,
                                advantage_model=False, actor_replay=0, periodic_inputs=False,
-                               train_init="default", **_ONLINE_ACTOR)
+                               train_init="default", late_ridge=0.0, **_ONLINE_ACTOR)
 
 
 def _value_gradient(config: AgentConfig) -> AgentConfig:
@@ -469,9 +471,15 @@ _TASK_DEFAULTS = {
     # 16 / 248 / 0.97, 3: 16 / 187 / 1.00, 6: 16 / 199 / 0.97; acrobot (20-27 + 60-67) 1: 16 /
     # 419 / 0.69, 2: 14 / 409 / 0.72, 4: 16 / 216 / 0.76, 8: 16 / 299 / 0.93 (docs/findings.md,
     # "The gradient actor's exploration noise").
+    # V's ridge 1e-3 after 15 episodes (`late_ridge`, since 2026-12-18; the soft-max actor's:
+    # `default_config` leaves the gradient actor's at 0, not measured), pooled solved / sum of
+    # episodes to success / runs ending below 90% of the set / last-10 success: tuning seeds
+    # 68-99 32 / 421 / 1 / 0.99 (after 10: 32 / 446 / 3 / 0.98) against 32 / 430 / 3 / 0.91;
+    # fresh seeds 100-131 32 / 432 / 3 / 0.94 against 32 / 446 / 6 / 0.89 (docs/findings.md,
+    # "V's ridge lowered after 15 episodes").
     ("pendulum", "swingup"): dict(state_scale=(3.1416, 8.0), initial_exploration=2.5,
                                   actor_grid=13, temperature=0.15, gradient_step=32.0,
-                                  gradient_noise=3.0, train_init="mixed"),
+                                  gradient_noise=3.0, train_init="mixed", late_ridge=1e-3),
     ("acrobot", "balance"): dict(state_scale=(0.3, 0.6, 2.0, 4.0), initial_exploration=3.0,
                                  temperature=0.5, gradient_step=4.0, gradient_noise=4.0,
                                  gamma=0.99),
@@ -501,9 +509,9 @@ def default_config(domain: str, task: str, actor: str = "softmax",
         critic = default_critic(domain, task)
     config = AgentConfig(domain=domain, task=task, actor=actor, critic="best",
                          **_TASK_DEFAULTS[(domain, task)])
-    if actor == "gradient":
+    if actor == "gradient":  # its V's ridge stays (late_ridge was measured on the soft-max)
         config = dataclasses.replace(config, **dict(
-            _ONLINE_ACTOR, actor_update=_GRADIENT_UPDATE[(domain, task)]))
+            _ONLINE_ACTOR, actor_update=_GRADIENT_UPDATE[(domain, task)], late_ridge=0.0))
     if critic not in CRITICS:
         raise ValueError(f"critic must be one of {', '.join(CRITICS)}; got {critic!r}")
     if critic == "value_gradient":

@@ -251,6 +251,15 @@ def test_the_stability_check_on_dhp_fits_is_the_value_gradient_critics_for_both_
                       ("gradient", "default"): True, ("gradient", "best"): False}
 
 
+def test_vs_late_ridge_is_the_pendulum_soft_max_actors_alone():
+    ridges = {(domain, actor, critic): default_config(domain, task, actor, critic).late_ridge
+              for domain, task in (("pendulum", "swingup"), ("acrobot", "balance"))
+              for actor in ("softmax", "gradient") for critic in ("default", "faithful")}
+    assert {key for key, ridge in ridges.items() if ridge} == {("pendulum", "softmax",
+                                                                 "default")}
+    assert ridges[("pendulum", "softmax", "default")] == 1e-3
+
+
 def test_config_overrides_and_validation():
     config = default_config("pendulum", "swingup")
     changed = with_overrides(config, {"temperature": "0.3", "critic_net.ridge": "0.05",
