@@ -249,9 +249,10 @@ class AgentConfig:
     # slower (tuning seeds 68-99: 32 / 32 solved, sum of episodes to success 493 against 430,
     # last-10 success 1.00 against 0.91; 3e-3: 15 / 16 on 40-47 + 60-67; docs/findings.md);
     # the pendulum's soft-max actor gets 1e-3 after 15 episodes (`late_ridge`)
-    late_ridge: float = 0.0  # > 0: V's ridge (critic_net.ridge) becomes this after
-    # `late_ridge_episode` learning episodes, all of V's units re-solved then; 0: never. The
-    # pendulum's soft-max actor: 1e-3 (`_TASK_DEFAULTS`) [here]
+    late_ridge: float = 0.0  # > 0: the critic's ridge (critic_net.ridge: V's, or Q's in the
+    # Q form) becomes this after `late_ridge_episode` learning episodes, all of that net's
+    # units re-solved then; 0: never. The pendulum's soft-max actor: 1e-3 (`_TASK_DEFAULTS`)
+    # [here]
     late_ridge_episode: int = 15  # see late_ridge [here]
     model_net: NGnetConfig = NGnetConfig(  # (x, u) -> (x' - x, R) of a held action [here]
         init_width=0.25, init_variance=0.01, prior_samples=1.0, produce_distance=2.0,
@@ -298,8 +299,8 @@ class AgentConfig:
                              "use --critic value_gradient")
         if self.restarts and not self.fall_angle:
             raise ValueError("restarts needs fall_angle > 0 (a fall is what starts the next)")
-        if self.late_ridge and (not self.advantage_critic or self.value_gradient):
-            raise ValueError("late_ridge needs a V net (advantage_critic, not value_gradient)")
+        if self.late_ridge and self.value_gradient:
+            raise ValueError("late_ridge is for the NGnet critics (value_gradient has none)")
         if self.model_depth > 1 and not self.advantage_model:
             raise ValueError("model_depth > 1 needs advantage_model (it looks ahead on the model)")
         if self.actor_replay and self.actor == "softmax" and self.actor_fit != "quadrature":

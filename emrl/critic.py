@@ -237,9 +237,10 @@ class Critic:
         """
         cfg = self.config
         self.episodes += 1
+        net = self.v_net if self.v_net is not None else self.q_net  # critic_net's
         if (cfg.late_ridge and self.episodes > cfg.late_ridge_episode
-                and self.v_net.config.ridge != cfg.late_ridge):
-            self.v_net.set_ridge(cfg.late_ridge)
+                and net.config.ridge != cfg.late_ridge):
+            net.set_ridge(cfg.late_ridge)
         steps = joined_steps(episodes, cfg)
         self._extend_buffer(steps)
         states, next_states = steps["states"], steps["next_states"]

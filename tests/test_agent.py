@@ -251,7 +251,7 @@ def test_the_stability_check_on_dhp_fits_is_the_value_gradient_critics_for_both_
                       ("gradient", "default"): True, ("gradient", "best"): False}
 
 
-def test_vs_late_ridge_is_the_pendulum_soft_max_actors_alone():
+def test_the_late_ridge_is_the_pendulum_soft_max_actors_alone():
     ridges = {(domain, actor, critic): default_config(domain, task, actor, critic).late_ridge
               for domain, task in (("pendulum", "swingup"), ("acrobot", "balance"))
               for actor in ("softmax", "gradient") for critic in ("default", "faithful")}
@@ -401,7 +401,7 @@ def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
         dataclasses.replace(config, value_replay=-1)
 
 
-def test_late_ridge_sets_vs_ridge_from_the_replay_after_its_episode_and_is_saved():
+def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and_is_saved():
     config = with_overrides(default_config("pendulum", "swingup"),
                             {"late_ridge": "1e-3", "late_ridge_episode": "1"})
     ridges = []
@@ -425,8 +425,14 @@ def test_late_ridge_sets_vs_ridge_from_the_replay_after_its_episode_and_is_saved
     loaded = Critic(config, 5.0)
     loaded.load_state_arrays(critic.state_arrays())
     assert loaded.episodes == 2
-    with pytest.raises(ValueError, match="late_ridge needs a V net"):
-        with_overrides(config, {"advantage_critic": "false", "advantage_model": "false"})
+    q_form = with_overrides(config, {"advantage_critic": "false", "advantage_model": "false"})
+    critic = Critic(q_form, 5.0)
+    for _ in range(2):
+        critic.replay([run.run_episode(env, _RandomActor(config, rng), rng).arrays()],
+                      lambda states: np.zeros(len(states)), rng)
+    assert critic.q_net.config.ridge == 1e-3  # the Q form's critic_net
+    with pytest.raises(ValueError, match="late_ridge is for the NGnet critics"):
+        dataclasses.replace(default_config("acrobot", "balance"), late_ridge=1e-3)
 
 
 @pytest.mark.parametrize("target", ["greedy", "softmax"])
