@@ -473,7 +473,8 @@ _TASK_DEFAULTS = {
     # 419 / 0.69, 2: 14 / 409 / 0.72, 4: 16 / 216 / 0.76, 8: 16 / 299 / 0.93 (docs/findings.md,
     # "The gradient actor's exploration noise").
     # V's ridge 1e-3 after 15 episodes (`late_ridge`, since 2026-12-18; the soft-max actor's:
-    # `default_config` leaves the gradient actor's at 0, not measured), pooled solved / sum of
+    # `default_config` leaves the gradient actor's at 0, a tie on 68-99, 32 / 380 / 2 / 0.95
+    # against 32 / 378 / 2 / 0.93, information outside the rule), pooled solved / sum of
     # episodes to success / runs ending below 90% of the set / last-10 success: tuning seeds
     # 68-99 32 / 421 / 1 / 0.99 (after 10: 32 / 446 / 3 / 0.98) against 32 / 430 / 3 / 0.91;
     # fresh seeds 100-131 32 / 432 / 3 / 0.94 against 32 / 446 / 6 / 0.89 (docs/findings.md,
@@ -510,7 +511,7 @@ def default_config(domain: str, task: str, actor: str = "softmax",
         critic = default_critic(domain, task)
     config = AgentConfig(domain=domain, task=task, actor=actor, critic="best",
                          **_TASK_DEFAULTS[(domain, task)])
-    if actor == "gradient":  # its V's ridge stays (late_ridge was measured on the soft-max)
+    if actor == "gradient":  # its V's ridge stays (late_ridge: a tie for it, not adopted)
         config = dataclasses.replace(config, **dict(
             _ONLINE_ACTOR, actor_update=_GRADIENT_UPDATE[(domain, task)], late_ridge=0.0))
     if critic not in CRITICS:
