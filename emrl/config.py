@@ -477,7 +477,8 @@ _TASK_DEFAULTS = {
     # against 32 / 378 / 2 / 0.93, information outside the rule), pooled solved / sum of
     # episodes to success / runs ending below 90% of the set / last-10 success: tuning seeds
     # 68-99 32 / 421 / 1 / 0.99 (after 10: 32 / 446 / 3 / 0.98) against 32 / 430 / 3 / 0.91;
-    # fresh seeds 100-131 32 / 432 / 3 / 0.94 against 32 / 446 / 6 / 0.89 (docs/findings.md,
+    # fresh seeds 100-131 32 / 432 / 3 / 0.94 against 32 / 446 / 6 / 0.89; after adoption,
+    # 132-163 31 / 472 / 1 / 0.99 against 31 / 479 / 4 / 0.92, held-out a tie (docs/findings.md,
     # "V's ridge lowered after 15 episodes").
     ("pendulum", "swingup"): dict(state_scale=(3.1416, 8.0), initial_exploration=2.5,
                                   actor_grid=13, temperature=0.15, gradient_step=32.0,
