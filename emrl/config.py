@@ -442,8 +442,7 @@ def _value_gradient(config: AgentConfig) -> AgentConfig:
     model's loop unstable").
     Acrobot only (`AgentConfig` checks)."""
     actor_net = dataclasses.replace(config.actor_net, ridge=1e-6)
-    softmax = config.actor == "softmax"
-    if softmax:
+    if config.actor == "softmax":
         actor_net = dataclasses.replace(actor_net, min_variance=16.0)
     return dataclasses.replace(config, critic="value_gradient", value_gradient=True,
                                value_gradient_stable=True,
