@@ -12,6 +12,7 @@
     python benchmarks/diagnose_pendulum.py upright [--episodes 14] [--seed 1] [--set K=V ...]
     python benchmarks/diagnose_pendulum.py holds [--episodes 18] [--seed 0] [--set K=V ...]
                                           [--run RUN_FOLDER ...]
+    python benchmarks/diagnose_pendulum.py ridge-scale RUN_FOLDER [RUN_FOLDER ...]
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
 start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome
@@ -101,6 +102,12 @@ rollouts of the stochastic actor as it acts in training (each draw held `hold` s
 V is off the value of the deterministic policy and of the exploring one it learns from, at the
 top and where the pole is held. With `--run` (repeatable), the same columns for each run
 folder's saved agent instead, without training (`--set` is then unused).
+
+`ridge-scale`: V of each run folder's saved agent at rest (qdot = 0) at q = -0.5 ... 0.5 rad,
+as fitted and with its units re-solved from the same statistics with the ridge scaled by
+each input's own spread (`ridge_scale="input"`; near the top cos q varies to second order
+only, so the trace-scaled ridge flattens that input most): the angle where V at rest peaks,
+V upright and at +-0.2 rad, whether the ridge's form is what puts V's peak off the top.
 """
 
 import argparse
@@ -577,6 +584,24 @@ def fit(folder: str, iterations: int) -> None:
     report(f"fresh, {iterations} batch EM iterations", fresh)
 
 
+def ridge_scale(folders: list[str]) -> None:
+    angles = np.linspace(-0.5, 0.5, 41)
+    at_rest = np.stack([angles, np.zeros_like(angles)], axis=1)
+    print(f"{'ridge scale':<11} {'ridge':>6} {'V peaks at':>10} {'V(0)':>6} {'V(-0.2)':>7} "
+          f"{'V(+0.2)':>7} {'peak':>6}  run")
+    for folder in folders:
+        agent = run.load_agent(folder).agent
+        net = agent.critic.v_net
+        if net is None:
+            raise ValueError(f"{folder}: its critic has no V network")
+        for scale in ("trace", "input"):
+            net.set_ridge(net.config.ridge, scale)
+            values = agent.critic.value(at_rest)
+            print(f"{scale:<11} {net.config.ridge:>6g} {angles[values.argmax()]:>+10.3f} "
+                  f"{values[20]:>6.2f} {values[12]:>7.2f} {values[28]:>7.2f} "
+                  f"{values.max():>6.2f}  {folder}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -621,6 +646,8 @@ def main() -> None:
     fit_parser = commands.add_parser("fit")
     fit_parser.add_argument("run")
     fit_parser.add_argument("--iterations", type=int, default=5)
+    ridge_parser = commands.add_parser("ridge-scale")
+    ridge_parser.add_argument("folders", nargs="+")
     args = parser.parse_args()
     try:
         if args.command == "energy":
@@ -631,6 +658,8 @@ def main() -> None:
             replay(args.run, args.at)
         elif args.command == "fit":
             fit(args.run, args.iterations)
+        elif args.command == "ridge-scale":
+            ridge_scale(args.folders)
         elif args.command == "holds":
             holds(args.episodes, args.seed, config_lib.parse_overrides(args.set), args.run)
         elif args.command == "upright":
