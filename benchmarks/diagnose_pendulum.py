@@ -587,6 +587,7 @@ def fit(folder: str, iterations: int) -> None:
 def ridge_scale(folders: list[str]) -> None:
     angles = np.linspace(-0.5, 0.5, 41)
     at_rest = np.stack([angles, np.zeros_like(angles)], axis=1)
+    upright, below, above = (int(np.abs(angles - q).argmin()) for q in (0.0, -0.2, 0.2))
     print(f"{'ridge scale':<11} {'ridge':>6} {'V peaks at':>10} {'V(0)':>6} {'V(-0.2)':>7} "
           f"{'V(+0.2)':>7} {'peak':>6}  run")
     for folder in folders:
@@ -598,7 +599,7 @@ def ridge_scale(folders: list[str]) -> None:
             net.set_ridge(net.config.ridge, scale)
             values = agent.critic.value(at_rest)
             print(f"{scale:<11} {net.config.ridge:>6g} {angles[values.argmax()]:>+10.3f} "
-                  f"{values[20]:>6.2f} {values[12]:>7.2f} {values[28]:>7.2f} "
+                  f"{values[upright]:>6.2f} {values[below]:>7.2f} {values[above]:>7.2f} "
                   f"{values.max():>6.2f}  {folder}")
 
 
