@@ -412,12 +412,16 @@ def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and
     replay_two_episodes(config, 3, check)
     assert {ridge for episode, ridge in ridges if episode == 1} == {1e-2}
     assert {ridge for episode, ridge in ridges if episode == 2} == {1e-3}
-    critic = Critic(config, 5.0)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(3)})
     rng = np.random.default_rng(3)
-    for _ in range(2):
-        data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
-        critic.replay([data], lambda states: np.zeros(len(states)), rng)
+
+    def replayed_twice(critic):
+        for _ in range(2):
+            critic.replay([run.run_episode(env, _RandomActor(config, rng), rng).arrays()],
+                          lambda states: np.zeros(len(states)), rng)
+        return critic
+
+    critic = replayed_twice(Critic(config, 5.0))
     fresh = NGnet.from_state_dict(critic.v_net.state_dict())  # every unit solved anew
     states = critic.features(critic.buffer[:, :2])
     np.testing.assert_array_equal(fresh.predict(states), critic.v_net.predict(states))
@@ -426,10 +430,7 @@ def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and
     loaded.load_state_arrays(critic.state_arrays())
     assert loaded.episodes == 2
     q_form = with_overrides(config, {"advantage_critic": "false", "advantage_model": "false"})
-    critic = Critic(q_form, 5.0)
-    for _ in range(2):
-        critic.replay([run.run_episode(env, _RandomActor(config, rng), rng).arrays()],
-                      lambda states: np.zeros(len(states)), rng)
+    critic = replayed_twice(Critic(q_form, 5.0))
     assert critic.q_net.config.ridge == 1e-3  # the Q form's critic_net
     with pytest.raises(ValueError, match="late_ridge is for the NGnet critics"):
         dataclasses.replace(default_config("acrobot", "balance"), late_ridge=1e-3)
