@@ -13,6 +13,8 @@
     python benchmarks/diagnose_pendulum.py holds [--episodes 18] [--seed 0] [--set K=V ...]
                                           [--run RUN_FOLDER ...]
     python benchmarks/diagnose_pendulum.py ridge-scale RUN_FOLDER [RUN_FOLDER ...]
+    python benchmarks/diagnose_pendulum.py subsample [--episodes 15] [--seeds 68,69,70,71]
+                                          [--states 250] [--set K=V ...]
 
 `energy`: the saved deterministic actor from each of the 31 evaluation starts, sorted by the
 start's mechanical energy (0 = at rest upright, -19.6 J = at rest hanging), with its outcome
@@ -108,9 +110,21 @@ as fitted and with its units re-solved from the same statistics with the ridge s
 each input's own spread (`ridge_scale="input"`; near the top cos q varies to second order
 only, so the trace-scaled ridge flattens that input most): the angle where V at rest peaks,
 V upright and at +-0.2 rad, whether the ridge's form is what puts V's peak off the top.
+
+`subsample`: training as usual (the actor fitted at all the buffer's states unless `--set`
+says otherwise); after each episode whose buffer holds more than `--states` states, the
+actor's fit of that episode is made again from copies of the agent and its generator, at the
+whole buffer and at `--states` of its states drawn at random (`actor_states`), one sample
+each and weighted to stand for the whole buffer (`actor_states_weighted`). At the buffer's
+states, for each fit: the RMSE of its Omega to the whole buffer's fit, the least-squares slope
+of its move (Omega after - before) on the whole buffer's move (1: it moves as far), and its
+RMSE to the target it is fitted to (the soft-max mean of the critic); means over the
+episodes, per seed and pooled. Does a subsample fit follow its target less far, and does
+weighting it restore that?
 """
 
 import argparse
+import copy
 import dataclasses
 import math
 import pathlib
@@ -603,6 +617,49 @@ def ridge_scale(folders: list[str]) -> None:
                   f"{values.max():>6.2f}  {folder}")
 
 
+def subsample(episodes: int, seeds: list[int], states: int, overrides: dict) -> None:
+    variants = {"whole buffer": {"actor_states": 0},
+                f"{states} states": {"actor_states": states, "actor_states_weighted": False},
+                f"{states} weighted": {"actor_states": states, "actor_states_weighted": True}}
+    print(f"{'seed':>5} {'fit':<16} {'fits':>4} {'RMSE to whole':>13} {'move slope':>10} "
+          f"{'RMSE to target':>14}")
+    pooled = {name: [] for name in variants}
+    for seed in seeds:
+        cfg, rng, env, agent, _ = _training(seed, overrides)
+        rows = {name: [] for name in variants}
+        for _ in range(episodes):
+            data = run.run_learning_episode(env, agent, rng)
+            if agent.critic.ready and agent.critic.buffer.shape[0] >= states:  # > after it
+                outputs = {}
+                for name, changes in variants.items():
+                    trial, trial_rng = copy.deepcopy(agent), copy.deepcopy(rng)
+                    trial.config = trial.critic.config = dataclasses.replace(cfg, **changes)
+                    trial.learn_episode(data, trial_rng)
+                    at = trial.critic.buffer_states(cfg.actor_replay or
+                                                    trial.critic.buffer.shape[0])
+                    grid, pi = trial.actor.target_policy(at, trial.critic)
+                    outputs[name] = (trial.actor.deterministic(at), pi @ grid)
+                before = agent.actor.deterministic(at)
+                whole = outputs["whole buffer"][0]
+                for name, (output, target) in outputs.items():
+                    rows[name].append((np.sqrt(np.mean((output - whole) ** 2)),
+                                       (output - before) @ (whole - before)
+                                       / ((whole - before) @ (whole - before)),
+                                       np.sqrt(np.mean((output - target) ** 2))))
+            agent.learn_episode(data, rng)
+        for name, values in rows.items():
+            pooled[name] += values
+            _subsample_row(str(seed), name, values)
+    for name, values in pooled.items():
+        _subsample_row("all", name, values)
+
+
+def _subsample_row(seed: str, name: str, values: list[tuple[float, float, float]]) -> None:
+    means = np.mean(values, axis=0) if values else np.full(3, np.nan)
+    print(f"{seed:>5} {name:<16} {len(values):>4} {means[0]:>13.3f} {means[1]:>10.2f} "
+          f"{means[2]:>14.3f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -649,6 +706,12 @@ def main() -> None:
     fit_parser.add_argument("--iterations", type=int, default=5)
     ridge_parser = commands.add_parser("ridge-scale")
     ridge_parser.add_argument("folders", nargs="+")
+    subsample_parser = commands.add_parser("subsample")
+    subsample_parser.add_argument("--episodes", type=int, default=15)
+    subsample_parser.add_argument("--seeds", default="68,69,70,71",
+                                  help="comma-separated training seeds")
+    subsample_parser.add_argument("--states", type=int, default=250)
+    subsample_parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     try:
         if args.command == "energy":
@@ -661,6 +724,11 @@ def main() -> None:
             fit(args.run, args.iterations)
         elif args.command == "ridge-scale":
             ridge_scale(args.folders)
+        elif args.command == "subsample":
+            seeds = [int(seed) for seed in args.seeds.split(",")]
+            if args.states < 1 or args.episodes < 1 or min(seeds) < 0:
+                raise ValueError("--states and --episodes must be >= 1 and seeds >= 0")
+            subsample(args.episodes, seeds, args.states, config_lib.parse_overrides(args.set))
         elif args.command == "holds":
             holds(args.episodes, args.seed, config_lib.parse_overrides(args.set), args.run)
         elif args.command == "upright":

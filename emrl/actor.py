@@ -58,8 +58,10 @@ class SoftmaxActor(_NGnetActor):
                 float(self.net.log_conditional(x, [[u]])[0]))
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
-              critic: Critic, rng: np.random.Generator) -> dict[str, float]:
-        """Fits the actor to the soft-max policy at `states`; returns weight diagnostics.
+              critic: Critic, rng: np.random.Generator,
+              count: float = 1.0) -> dict[str, float]:
+        """Fits the actor to the soft-max policy at `states`, each state counting as `count`
+        samples (a subsample standing for a larger set); returns weight diagnostics.
 
         `actor_update` "online": the modified on-line EM (22), `actor_sweeps` shuffled passes
         in mini-batches of `actor_batch`; "batch": `actor_iterations` of weighted batch EM
@@ -87,13 +89,16 @@ class SoftmaxActor(_NGnetActor):
             weights = pi.reshape(-1)
             means = (pi @ grid)[:, None]
         effective = weights.sum() ** 2 / (weights**2).sum() / weights.size
+        if count != 1.0:
+            weights = weights * count
         if cfg.actor_update == "batch":  # (18) by batch EM, the E-step weighted as in (22)
             self.net.produce(inputs, means)
             if cfg.actor_fit == "importance":
                 self.net.fit(xs, us, n_iter=cfg.actor_iterations, tol=0.0, weight=weights,
                              anchor=cfg.actor_anchor, memory=cfg.actor_memory)
             else:
-                self.net.fit_grid(inputs, grid, pi, n_iter=cfg.actor_iterations, tol=0.0,
+                self.net.fit_grid(inputs, grid, weights.reshape(pi.shape),
+                                  n_iter=cfg.actor_iterations, tol=0.0,
                                   anchor=cfg.actor_anchor, memory=cfg.actor_memory)
             return {"actor_weight_ess": float(effective)}
         if cfg.actor_fit == "quadrature":  # the samples (x, u_j), state by state
@@ -118,10 +123,12 @@ class GradientActor(_NGnetActor):
         return float(np.clip(u, -self.torque_limit, self.torque_limit)), float(log_density)
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
-              critic: Critic, rng: np.random.Generator) -> dict[str, float]:
-        """The NGnet toward the Q-ascent targets at the saved states: one shuffled pass of
-        on-line EM, or with `actor_update` "batch" `actor_iterations` of batch EM from the
-        current units (anchored and with memory as the soft-max actor's batch fit)."""
+              critic: Critic, rng: np.random.Generator,
+              count: float = 1.0) -> dict[str, float]:
+        """The NGnet toward the Q-ascent targets at the saved states, each counting as `count`
+        samples: one shuffled pass of on-line EM, or with `actor_update` "batch"
+        `actor_iterations` of batch EM from the current units (anchored and with memory as the
+        soft-max actor's batch fit)."""
         cfg = self.config
         current = self.deterministic(states)
         targets = current + cfg.gradient_step * critic.action_gradient(states, current)
@@ -129,11 +136,12 @@ class GradientActor(_NGnetActor):
         inputs = self._inputs(states)
         if cfg.actor_update == "batch":
             self.net.produce(inputs, targets)
-            self.net.fit(inputs, targets, n_iter=cfg.actor_iterations, tol=0.0,
+            self.net.fit(inputs, targets, n_iter=cfg.actor_iterations, tol=0.0, weight=count,
                          anchor=cfg.actor_anchor, memory=cfg.actor_memory)
             return {"actor_weight_ess": 1.0}
         order = rng.permutation(targets.shape[0])
-        self.net.partial_fit(inputs[order], targets[order], batch_size=cfg.actor_batch)
+        self.net.partial_fit(inputs[order], targets[order], weight=count,
+                             batch_size=cfg.actor_batch)
         return {"actor_weight_ess": 1.0}
 
 

@@ -120,10 +120,13 @@ class Agent:
             diagnostics["actor_weight_ess"] = float("nan")
         elif self.config.actor_replay:  # the buffer's states: no actions or densities needed
             states = self.critic.buffer_states(self.config.actor_replay)
+            count = 1.0  # how many of the buffer's states each fitted state stands for
             if 0 < self.config.actor_states < states.shape[0]:
+                if self.config.actor_states_weighted:
+                    count = states.shape[0] / self.config.actor_states
                 states = states[rng.choice(states.shape[0], self.config.actor_states,
                                            replace=False)]
-            diagnostics.update(self.actor.learn(states, None, None, self.critic, rng))
+            diagnostics.update(self.actor.learn(states, None, None, self.critic, rng, count))
         else:
             diagnostics.update(self.actor.learn(
                 np.concatenate([d["states"][:-1] for d in data]),

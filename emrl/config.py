@@ -186,6 +186,10 @@ class AgentConfig:
     # at random each episode; 0: all. 700 halves the actor's cost and learns a little slower
     # (episodes to success, median / solved in 40: tuning seeds 0-7: 13.5, 6/8 against 12.5,
     # 8/8; tuning seeds 20-27: 16, 7/8 against 16.5, 8/8) [here]
+    actor_states_weighted: bool = False  # with actor_states: each drawn state counts for
+    # (states there) / actor_states of them in the fit, so that its sums are in expectation
+    # the whole set's beside the fixed pseudo-samples (actor_anchor, actor_net.prior_samples)
+    # instead of that much smaller; False: one each [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
     actor_sweeps: int = 1  # passes of the modified on-line EM (actor_update=online) [here]
     actor_update: str = "batch"  # "online": the modified on-line EM (22) [paper]; "batch":
