@@ -626,11 +626,26 @@ def test_actor_states_draws_that_many_distinct_buffer_states():
     calls = []
     spy(agent.actor.net, calls)
     agent.learn_episode([episode], rng)
-    (inputs, _, _), = calls
+    (inputs, _, weights), = calls
     states = np.unique(inputs, axis=0)
     last = agent.actor.features(agent.critic.buffer[-100:, :2])
     assert inputs.shape[0] == 30 * 5 and states.shape[0] == 30
     assert all(np.isclose(last, row).all(axis=1).any() for row in states)
+    np.testing.assert_allclose(weights.reshape(30, 5).sum(axis=1), 1.0)  # pi, one a state
+
+
+def test_actor_states_weighted_counts_each_drawn_state_for_the_whole_buffer():
+    config, env, agent, rng = _pendulum_learner(
+        0, actor_replay=100, actor_states=30, actor_states_weighted=True, replay_sweeps=1,
+        model_sweeps=1, quadrature_points=5)
+    agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
+    episode = run.run_episode(env, agent, rng)
+    calls = []
+    spy(agent.actor.net, calls)
+    agent.learn_episode([episode], rng)
+    (inputs, _, weights), = calls
+    assert inputs.shape[0] == 30 * 5
+    np.testing.assert_allclose(weights.reshape(30, 5).sum(axis=1), 100 / 30)
 
 
 class SineCritic:
@@ -639,6 +654,10 @@ class SineCritic:
     @staticmethod
     def q_grid(states, actions):
         return -(actions[None, :] - 3.0 * np.sin(states[:, :1])) ** 2
+
+    @staticmethod
+    def action_gradient(states, actions):
+        return -2.0 * (actions - 3.0 * np.sin(states[:, 0]))
 
 
 def test_batch_actor_update_fits_the_softmax_target_mean_at_the_states():
@@ -829,3 +848,20 @@ def test_mirror_angle_reflects_only_the_parts_of_trajectories_near_the_upright()
         np.testing.assert_array_equal(part["step_states"][[0, -1]], part["states"][[0, -1]])
     with pytest.raises(ValueError, match="mirror_angle"):
         dataclasses.replace(config, mirror_angle=0.0)
+
+
+@pytest.mark.parametrize("actor_class", [SoftmaxActor, GradientActor])
+def test_an_actor_state_counted_twice_fits_as_that_state_given_twice(actor_class):
+    config = dataclasses.replace(plain(default_config("pendulum", "swingup")), temperature=0.5,
+                                 actor_grid=0, actor_update="batch")
+    states = np.random.default_rng(3).uniform(-1, 1, (200, 2)) * np.array([3.0, 6.0])
+    actors = [actor_class(config, 5.0) for _ in range(2)]
+    actors[0].learn(states, None, None, SineCritic(), np.random.default_rng(0), 2.0)
+    actors[1].learn(np.repeat(states, 2, axis=0), None, None, SineCritic(),
+                    np.random.default_rng(0))
+    assert actors[0].net.n_units == actors[1].net.n_units > 1
+    np.testing.assert_allclose(actors[0].deterministic(states), actors[1].deterministic(states),
+                               atol=1e-9)
+    once = actor_class(config, 5.0)
+    once.learn(states, None, None, SineCritic(), np.random.default_rng(0))
+    assert np.abs(once.deterministic(states) - actors[0].deterministic(states)).max() > 1e-3
