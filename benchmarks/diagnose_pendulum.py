@@ -629,7 +629,7 @@ def subsample(episodes: int, seeds: list[int], states: int, overrides: dict) -> 
         rows = {name: [] for name in variants}
         for _ in range(episodes):
             data = run.run_learning_episode(env, agent, rng)
-            if agent.critic.ready and agent.critic.buffer.shape[0] >= states:  # > after it
+            if agent.critic.ready and agent.critic.buffer.shape[0] >= states:  # more, with it
                 outputs = {}
                 for name, changes in variants.items():
                     trial, trial_rng = copy.deepcopy(agent), copy.deepcopy(rng)
