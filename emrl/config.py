@@ -189,7 +189,10 @@ class AgentConfig:
     actor_states_weighted: bool = False  # with actor_states: each drawn state counts for
     # (states there) / actor_states of them in the fit, so that its sums are in expectation
     # the whole set's beside the fixed pseudo-samples (actor_anchor, actor_net.prior_samples)
-    # instead of that much smaller; False: one each [here]
+    # instead of that much smaller; False: one each. One fit from the same agent moves the
+    # actor 0.96 as far as the whole buffer's at 250 states weighted, 0.47 unweighted (python
+    # benchmarks/diagnose_pendulum.py subsample); in learning with B's critic settings, no
+    # change measured (tuning seeds 68-99; docs/findings.md, "A weighted subsample") [here]
     max_log_weight: float = 5.0  # clip of log h (20b)/(22) above its mean [here]
     actor_sweeps: int = 1  # passes of the modified on-line EM (actor_update=online) [here]
     actor_update: str = "batch"  # "online": the modified on-line EM (22) [paper]; "batch":
