@@ -618,15 +618,22 @@ def test_model_iterations_fit_the_model_by_batch_em_over_the_whole_buffer():
             with_overrides(config, {key: "-1"})
 
 
-def test_actor_states_draws_that_many_distinct_buffer_states():
+def _second_actor_fit(**changes):
+    """A pendulum learner (buffer of 100, quadrature of 5) after one episode; the samples and
+    weights of the actor's fit after its second, and the buffer then."""
     config, env, agent, rng = _pendulum_learner(
-        0, actor_replay=100, actor_states=30, replay_sweeps=1, model_sweeps=1, quadrature_points=5)
+        0, actor_replay=100, replay_sweeps=1, model_sweeps=1, quadrature_points=5, **changes)
     agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
     episode = run.run_episode(env, agent, rng)
     calls = []
     spy(agent.actor.net, calls)
     agent.learn_episode([episode], rng)
     (inputs, _, weights), = calls
+    return inputs, weights, agent
+
+
+def test_actor_states_draws_that_many_distinct_buffer_states():
+    inputs, weights, agent = _second_actor_fit(actor_states=30)
     states = np.unique(inputs, axis=0)
     last = agent.actor.features(agent.critic.buffer[-100:, :2])
     assert inputs.shape[0] == 30 * 5 and states.shape[0] == 30
@@ -635,15 +642,7 @@ def test_actor_states_draws_that_many_distinct_buffer_states():
 
 
 def test_actor_states_weighted_counts_each_drawn_state_for_the_whole_buffer():
-    config, env, agent, rng = _pendulum_learner(
-        0, actor_replay=100, actor_states=30, actor_states_weighted=True, replay_sweeps=1,
-        model_sweeps=1, quadrature_points=5)
-    agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
-    episode = run.run_episode(env, agent, rng)
-    calls = []
-    spy(agent.actor.net, calls)
-    agent.learn_episode([episode], rng)
-    (inputs, _, weights), = calls
+    inputs, weights, _ = _second_actor_fit(actor_states=30, actor_states_weighted=True)
     assert inputs.shape[0] == 30 * 5
     np.testing.assert_allclose(weights.reshape(30, 5).sum(axis=1), 100 / 30)
 
