@@ -630,18 +630,22 @@ def subsample(episodes: int, seeds: list[int], states: int, overrides: dict) -> 
         for _ in range(episodes):
             data = run.run_learning_episode(env, agent, rng)
             if agent.critic.ready and agent.critic.buffer.shape[0] >= states:  # more, with it
-                outputs = {}
+                trials = {}
                 for name, changes in variants.items():
                     trial, trial_rng = copy.deepcopy(agent), copy.deepcopy(rng)
                     trial.config = trial.critic.config = dataclasses.replace(cfg, **changes)
                     trial.learn_episode(data, trial_rng)
-                    at = trial.critic.buffer_states(cfg.actor_replay or
-                                                    trial.critic.buffer.shape[0])
-                    grid, pi = trial.actor.target_policy(at, trial.critic)
-                    outputs[name] = (trial.actor.deterministic(at), pi @ grid)
+                    trials[name] = trial
+                # the critic's replay comes first and is the same in every trial: one buffer
+                # and one target for all
+                critic = trials["whole buffer"].critic
+                at = critic.buffer_states(cfg.actor_replay or critic.buffer.shape[0])
+                grid, pi = trials["whole buffer"].actor.target_policy(at, critic)
+                target = pi @ grid
                 before = agent.actor.deterministic(at)
-                whole = outputs["whole buffer"][0]
-                for name, (output, target) in outputs.items():
+                whole = trials["whole buffer"].actor.deterministic(at)
+                for name, trial in trials.items():
+                    output = trial.actor.deterministic(at)
                     rows[name].append((np.sqrt(np.mean((output - whole) ** 2)),
                                        (output - before) @ (whole - before)
                                        / ((whole - before) @ (whole - before)),
