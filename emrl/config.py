@@ -47,7 +47,7 @@ class AgentConfig:
     # (emrl reproduce --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors softmax
     # --no-figures --grid value_replay=1,3). On the 40 held-out seeds, with actor_memory=0,
     # not steadier (0.86 against 0.87) but sooner to the first success (median 11 against
-    # 13.5; README) [here]
+    # 13.5; README). The pendulum's soft-max actor: 2 (`_SOFTMAX_DEFAULTS`) [here]
     value_replay_lambda: float = 0.0  # lambda, per decision step, of those targets: lambda-
     # returns over the buffer's transitions, cut where an episode ends; 0: one-step [here]
     value_target: str = "behaviour"  # V + model form, those passes' one-step targets:
@@ -60,7 +60,9 @@ class AgentConfig:
     # success over the last 10 of 40, all 8/8: softmax 13 (110), 0.97 / 13 (109), 0.96;
     # greedy (20-27) 14.5 (125), 0.95; behaviour 13.5 (114), 1.00 / 13 (112), 0.99. Acrobot:
     # nothing balanced either way (docs/findings.md) [here]
-    online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper]
+    online_critic: bool = True  # critic learns at every decision step (III-D 1-3) [paper];
+    # the pendulum's soft-max actor: False, the critic learns between episodes only
+    # (`_SOFTMAX_DEFAULTS`)
     mirror: bool = False  # the critic also replays each episode reflected through the
     # upright (states and actions negated: the pendulum's and the acrobot's dynamics and
     # rewards are symmetric under x -> -x, u -> -u), so its buffer, and the actor's states,
@@ -128,7 +130,8 @@ class AgentConfig:
     # solved (emrl reproduce --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors
     # softmax --no-figures --set model_samples=6000): 13.5 (114), 1.00 / 13 (112), 0.99
     # against 13 (122), 0.99 / 13 (112), 0.98 [here]
-    model_batch: int = 20  # samples per M-step of those passes (50: 2/4 seeds solved) [here]
+    model_batch: int = 20  # samples per M-step of those passes (50: 2/4 seeds solved); the
+    # pendulum's soft-max actor: 500 (`_SOFTMAX_DEFAULTS`) [here]
     model_iterations: int = 0  # > 0: between episodes the model is fitted by this many
     # batch EM iterations over the whole buffer, from its current units (units produced
     # first for the episode's transitions), instead of model_sweeps / model_samples on-line
@@ -185,7 +188,8 @@ class AgentConfig:
     actor_states: int = 0  # > 0: the actor's fit is over this many of those states, drawn
     # at random each episode; 0: all. 700 halves the actor's cost and learns a little slower
     # (episodes to success, median / solved in 40: tuning seeds 0-7: 13.5, 6/8 against 12.5,
-    # 8/8; tuning seeds 20-27: 16, 7/8 against 16.5, 8/8) [here]
+    # 8/8; tuning seeds 20-27: 16, 7/8 against 16.5, 8/8). The pendulum's soft-max actor:
+    # 250, weighted (`_SOFTMAX_DEFAULTS`) [here]
     actor_states_weighted: bool = False  # with actor_states: each drawn state counts for
     # (states there) / actor_states of them in the fit, so that its sums are in expectation
     # the whole set's beside the fixed pseudo-samples (actor_anchor, actor_net.prior_samples)
@@ -228,7 +232,8 @@ class AgentConfig:
     # 2026-12-18, seeds 40-47 + 60-67, solved / sum / last-10: 0.6: 16 / 202 / 0.91, 0.8: 16 /
     # 222 / 0.96, 0.9: 15 / 263 / 0.94 (docs/findings.md) [here]
     replay_batch: int = 20  # samples per M-step between episodes; 1 = step-wise [paper];
-    # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster [here]
+    # 20 gave the same learning on seeds 0-1 (to 50%: 20/27 episodes vs 23-27) 6x faster; the
+    # pendulum's soft-max actor: 200 (`_SOFTMAX_DEFAULTS`) [here]
     actor_batch: int = 20  # samples per M-step of the on-line actor fit; 1 = step-wise [paper];
     # 180 learned slower (seeds 0-7: median 19 against 13) [here]
     initial_exploration: float = 2.5  # std of the first actor's u, torque units [here]
@@ -258,8 +263,8 @@ class AgentConfig:
     # the pendulum's soft-max actor gets 1e-3 after 15 episodes (`late_ridge`)
     late_ridge: float = 0.0  # > 0: the critic's ridge (critic_net.ridge: V's, or Q's in the
     # Q form) becomes this after `late_ridge_episode` learning episodes, all of that net's
-    # units re-solved then; 0: never. The pendulum's soft-max actor: 1e-3 (`_TASK_DEFAULTS`)
-    # [here]
+    # units re-solved then; 0: never. The pendulum's soft-max actor: 1e-3
+    # (`_SOFTMAX_DEFAULTS`) [here]
     late_ridge_episode: int = 15  # see late_ridge [here]
     model_net: NGnetConfig = NGnetConfig(  # (x, u) -> (x' - x, R) of a held action [here]
         init_width=0.25, init_variance=0.01, prior_samples=1.0, produce_distance=2.0,
@@ -420,7 +425,7 @@ def _faithful(config: AgentConfig) -> AgentConfig:
                                advantage_critic=False,
                                actor_fit="importance", replay_batch=1, actor_batch=1,
                                advantage_model=False, actor_replay=0, periodic_inputs=False,
-                               train_init="default", late_ridge=0.0, **_ONLINE_ACTOR)
+                               train_init="default", **_ONLINE_ACTOR)
 
 
 def _value_gradient(config: AgentConfig) -> AgentConfig:
@@ -478,20 +483,34 @@ _TASK_DEFAULTS = {
     # 16 / 248 / 0.97, 3: 16 / 187 / 1.00, 6: 16 / 199 / 0.97; acrobot (20-27 + 60-67) 1: 16 /
     # 419 / 0.69, 2: 14 / 409 / 0.72, 4: 16 / 216 / 0.76, 8: 16 / 299 / 0.93 (docs/findings.md,
     # "The gradient actor's exploration noise").
-    # V's ridge 1e-3 after 15 episodes (`late_ridge`, since 2026-12-18; the soft-max actor's:
-    # `default_config` leaves the gradient actor's at 0, a tie on 68-99, 32 / 380 / 2 / 0.95
-    # against 32 / 378 / 2 / 0.93, information outside the rule), pooled solved / sum of
-    # episodes to success / runs ending below 90% of the set / last-10 success: tuning seeds
-    # 68-99 32 / 421 / 1 / 0.99 (after 10: 32 / 446 / 3 / 0.98) against 32 / 430 / 3 / 0.91;
-    # fresh seeds 100-131 32 / 432 / 3 / 0.94 against 32 / 446 / 6 / 0.89; after adoption,
-    # 132-163 31 / 472 / 1 / 0.99 against 31 / 479 / 4 / 0.92, held-out a tie (docs/findings.md,
-    # "V's ridge lowered after 15 episodes").
     ("pendulum", "swingup"): dict(state_scale=(3.1416, 8.0), initial_exploration=2.5,
                                   actor_grid=13, temperature=0.15, gradient_step=32.0,
-                                  gradient_noise=3.0, train_init="mixed", late_ridge=1e-3),
+                                  gradient_noise=3.0, train_init="mixed"),
     ("acrobot", "balance"): dict(state_scale=(0.3, 0.6, 2.0, 4.0), initial_exploration=3.0,
                                  temperature=0.5, gradient_step=4.0, gradient_noise=4.0,
                                  gamma=0.99),
+}
+
+
+# The soft-max actor's learner per task with the `best` critic, beyond `_TASK_DEFAULTS` (the
+# gradient actor and the faithful critic keep `AgentConfig`'s values). Pendulum:
+# V's ridge 1e-3 after 15 episodes (`late_ridge`, since 2026-12-18; for the gradient actor a
+# tie on 68-99, 32 / 380 / 2 / 0.95 against 32 / 378 / 2 / 0.93, information outside the
+# rule), pooled solved / sum of episodes to success / runs ending below 90% of the set /
+# last-10 success: tuning seeds 68-99 32 / 421 / 1 / 0.99 (after 10: 32 / 446 / 3 / 0.98)
+# against 32 / 430 / 3 / 0.91; fresh seeds 100-131 32 / 432 / 3 / 0.94 against 32 / 446 / 6 /
+# 0.89; after adoption, 132-163 31 / 472 / 1 / 0.99 against 31 / 479 / 4 / 0.92, held-out a
+# tie (docs/findings.md, "V's ridge lowered after 15 episodes").
+# Setting X' (since 2026-12-23; before it model_batch 20, replay_batch 20, the on-line critic
+# step within the episode, all the buffer's states in the actor's fit, value_replay 3): a
+# third of the cost of a learning episode (docs/findings.md, "Speed"), and on fresh seeds
+# against the learner before it: 228-291 63 / 927 / 3 / 0.99 against 63 / 919 / 5 / 0.98
+# (experiment X3); 292-355 64 / 948 / 3 / 0.99 against 64 / 910 / 4 / 0.95 (rule AA;
+# docs/findings.md, "Setting X' adopted").
+_SOFTMAX_DEFAULTS = {
+    ("pendulum", "swingup"): dict(late_ridge=1e-3, model_batch=500, replay_batch=200,
+                                  online_critic=False, actor_states=250,
+                                  actor_states_weighted=True, value_replay=2),
 }
 
 
@@ -516,13 +535,15 @@ def default_config(domain: str, task: str, actor: str = "softmax",
         raise ValueError(f"no learner config for {domain} {task}; valid: {valid}")
     if critic == "default":
         critic = default_critic(domain, task)
-    config = AgentConfig(domain=domain, task=task, actor=actor, critic="best",
-                         **_TASK_DEFAULTS[(domain, task)])
-    if actor == "gradient":  # its V's ridge stays (late_ridge: a tie for it, not adopted)
-        config = dataclasses.replace(config, **dict(
-            _ONLINE_ACTOR, actor_update=_GRADIENT_UPDATE[(domain, task)], late_ridge=0.0))
     if critic not in CRITICS:
         raise ValueError(f"critic must be one of {', '.join(CRITICS)}; got {critic!r}")
+    config = AgentConfig(domain=domain, task=task, actor=actor, critic="best",
+                         **_TASK_DEFAULTS[(domain, task)])
+    if actor == "gradient":
+        config = dataclasses.replace(config, **dict(
+            _ONLINE_ACTOR, actor_update=_GRADIENT_UPDATE[(domain, task)]))
+    elif critic == "best":
+        config = dataclasses.replace(config, **_SOFTMAX_DEFAULTS.get((domain, task), {}))
     if critic == "value_gradient":
         return _value_gradient(config)
     return _faithful(config) if critic == "faithful" else config

@@ -251,13 +251,22 @@ def test_the_stability_check_on_dhp_fits_is_the_value_gradient_critics_for_both_
                       ("gradient", "default"): True, ("gradient", "best"): False}
 
 
-def test_the_late_ridge_is_the_pendulum_soft_max_actors_alone():
-    ridges = {(domain, actor, critic): default_config(domain, task, actor, critic).late_ridge
-              for domain, task in (("pendulum", "swingup"), ("acrobot", "balance"))
-              for actor in ("softmax", "gradient") for critic in ("default", "faithful")}
-    assert {key for key, ridge in ridges.items() if ridge} == {("pendulum", "softmax",
-                                                                 "default")}
-    assert ridges[("pendulum", "softmax", "default")] == 1e-3
+def test_the_late_ridge_and_setting_x_prime_are_the_pendulum_soft_max_actors_alone():
+    x_prime = dict(late_ridge=1e-3, model_batch=500, replay_batch=200, online_critic=False,
+                   actor_states=250, actor_states_weighted=True, value_replay=2)
+    plain = AgentConfig()
+    for domain, task in (("pendulum", "swingup"), ("acrobot", "balance")):
+        for actor in ("softmax", "gradient"):
+            for critic in ("default", "faithful"):
+                config = default_config(domain, task, actor, critic)
+                values = {key: getattr(config, key) for key in x_prime}
+                if (domain, actor, critic) == ("pendulum", "softmax", "default"):
+                    assert values == x_prime
+                else:  # the faithful critic's own values, or AgentConfig's
+                    assert values["late_ridge"] == 0.0 and not values["actor_states"]
+                    assert values["model_batch"] == plain.model_batch, (domain, actor, critic)
+                    value_gradient = domain == "acrobot" and critic == "default"
+                    assert values["online_critic"] == (not value_gradient)  # it has no step
 
 
 def test_config_overrides_and_validation():
@@ -287,7 +296,7 @@ def test_a_config_written_before_an_option_existed_reads_back_at_its_old_behavio
     assert (old.actor_update, old.value_replay, old.actor_memory, old.model_samples) == (
         "online", 0, 0.0, 0)
     assert (config.actor_update, config.value_replay, config.actor_memory,
-            config.model_samples) == ("batch", 3, 0.8, 6000)
+            config.model_samples) == ("batch", 2, 0.8, 6000)
     assert AgentConfig.from_dict(config.to_dict()) == config
 
 
@@ -633,7 +642,7 @@ def _second_actor_fit(**changes):
 
 
 def test_actor_states_draws_that_many_distinct_buffer_states():
-    inputs, weights, agent = _second_actor_fit(actor_states=30)
+    inputs, weights, agent = _second_actor_fit(actor_states=30, actor_states_weighted=False)
     states = np.unique(inputs, axis=0)
     last = agent.actor.features(agent.critic.buffer[-100:, :2])
     assert inputs.shape[0] == 30 * 5 and states.shape[0] == 30

@@ -1,20 +1,19 @@
 """Regression on the learned return: a fixed seed, a fixed number of episodes.
 
-Measured with `emrl train pendulum swingup --episodes 40 --seed 40` on the development
-machine (the default learner, 2026-12-17; the same run as seed 40 of `emrl reproduce --seeds 8
---first-seed 40 --tasks pendulum/swingup --actors softmax --no-figures --set
-model_net.init_width=0.25,0.25,0.25,2.0`, that default bit for bit): the deterministic actor
-succeeds from none of the 30 evaluation starts after episodes 1-9, from 33% (and from hanging
-still) after episode 10 and from at least 93% of them and from hanging still after every
-episode from 11 to 40; its return from hanging still rises from 13 to 407 (episode 13) and its
-mean evaluation return from 148 to 550; the critic's correlation with Monte-Carlo returns is
-0.94-0.99 after episodes 10-15 (it falls below 0.5 after some episodes once the policy is
-solved). The test reads the critic after episode 14, which starts near hanging (angle 2.91
-rad), so that its returns span the swing-up: after an episode started at the upright, as
-episode 13 is (angle -0.01 rad), the correlation reads the noise of nearly level returns, and
-it was 0.44 there on the machine of 2026-12-18 (an AVX-512 Xeon, where the run differs from
-the development machine's in its last bits) against >= 0.94 on the development machine; after
-episode 14 it was 0.975 there.
+Measured with `emrl train pendulum swingup --episodes 40 --seed 40` (the default learner of
+2026-12-23, setting X', on that day's machine, an AMD EPYC): the deterministic actor succeeds
+from none of the 30 evaluation starts after episodes 1-3, from 7-87% of them after episodes
+4-10, from 97% after 11 and from all of them after every episode from 12 to 40; from hanging
+still it succeeds after every episode from 14 to 40; its return from hanging still rises from
+12 to 491 (episode 20) and its mean evaluation return from 148 to 591. The test reads the
+run after episode 20, which starts near hanging (angle 3.07 rad), so that the critic's
+returns span the swing-up: after an episode started near the upright the correlation reads
+the noise of nearly level returns (-0.13 to 0.78 after episodes 16, 18 and 21-23 of this run,
+0.95-0.96 after 17 and 28), against 0.95-0.99 after each of its episodes 14-29 started near
+hanging. The default before X'
+succeeded from hanging still after every episode from 10 to 40 of this seed, and the test then
+read episode 14; with X' that is the first, so the test reads episode 20 instead, 6 episodes
+into the steady stretch, as it was 4 episodes into it before.
 The run is chosen where the policy is steady around the episode tested (its
 success dips after some episodes on other seeds, see the README), so that last-bit
 differences of BLAS and libm on other machines, which change a run a little, do not turn the
@@ -44,7 +43,7 @@ from emrl.config import default_config
 
 
 def test_pendulum_learns_to_swing_up_and_balance():
-    rows = run.train(default_config("pendulum", "swingup"), seed=40, episodes=14)
+    rows = run.train(default_config("pendulum", "swingup"), seed=40, episodes=20)
     first, last = rows[0], rows[-1]
     assert first["success_fraction"] == 0.0
     assert last["success_fraction"] >= 0.8 and last["hanging_success"]
