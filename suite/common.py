@@ -1,5 +1,6 @@
 """Shared pieces of the suite's domains: model files and action checks."""
 
+import math
 from importlib import resources
 
 import numpy as np
@@ -17,6 +18,12 @@ def wrap_angle(angle):
     return np.mod(np.asarray(angle) + np.pi, 2 * np.pi) - np.pi
 
 
+def wrap_scalar(angle: float) -> float:
+    """Wraps one angle to [-pi, pi): `wrap_angle`'s value to the bit, without NumPy's cost of
+    a call (it runs twice a control step)."""
+    return (float(angle) + math.pi) % (2 * math.pi) - math.pi
+
+
 def joint_addresses(physics, joints) -> tuple[np.ndarray, np.ndarray]:
     """qpos and qvel addresses of hinge `joints`: looked up once, since named indexing costs
     about 10 us a call, several times a control step."""
@@ -29,6 +36,6 @@ def checked_action(action, size: int) -> np.ndarray:
     array = np.asarray(action, dtype=float)
     if array.shape != (size,):
         raise ValueError(f"action must have shape ({size},), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"action must be finite, got {array.tolist()}")
     return array

@@ -53,7 +53,7 @@ class Physics(_MujocoPhysics):
 
     def angle(self) -> float:
         """Angle of the pole from the upright, wrapped to [-pi, pi)."""
-        return float(common.wrap_angle(self.data.qpos[self._hinge[0]]))
+        return common.wrap_scalar(self.data.qpos[self._hinge[0]])
 
     def angular_velocity(self) -> float:
         """Angular velocity of the pole, rad/s."""
@@ -113,8 +113,9 @@ class SwingUp(base.Task):
         return obs
 
     def get_reward(self, physics: Physics) -> float:
-        """Reward (23) of the state after the step."""
-        return float(self.reward_of_states(physics.angle(), physics.angular_velocity()))
+        """Reward (23) of the state after the step: `reward_of_states` to the bit, on floats."""
+        angle, velocity = physics.angle(), physics.angular_velocity()
+        return float(np.exp(-(angle * angle) / self.nu1 - (velocity * velocity) / self.nu2))
 
     def reward_of_states(self, angle, velocity) -> np.ndarray:
         """Reward (23) of states given as arrays of wrapped angles and velocities (..., 1)."""

@@ -102,6 +102,9 @@ def test_pendulum_episode_is_700_steps_of_10_ms_with_reward_23():
         q, qdot = time_step.observation["angle"][0], time_step.observation["velocity"][0]
         assert -np.pi <= q < np.pi
         assert time_step.reward == pytest.approx(np.exp(-q**2 / 0.5 - qdot**2 / 4.0))
+        assert time_step.reward == env.task.reward_of_states(  # the array form, to the bit
+            time_step.observation["angle"], time_step.observation["velocity"])
+        assert q == suite.common.wrap_angle(env.physics.data.qpos[0])
     assert steps == 700
     assert env.physics.data.time == pytest.approx(7.0)
 
