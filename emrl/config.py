@@ -503,9 +503,9 @@ _TASK_DEFAULTS = {
 # tie (docs/findings.md, "V's ridge lowered after 15 episodes").
 # Setting X' (since 2026-12-23; before it model_batch 20, replay_batch 20, the on-line critic
 # step within the episode, all the buffer's states in the actor's fit, value_replay 3): a
-# third of the cost of a learning episode (docs/findings.md, "Speed"), and on fresh seeds
+# quarter of the cost of a learning episode (docs/findings.md, "Speed"), and on fresh seeds
 # against the learner before it: 228-291 63 / 927 / 3 / 0.99 against 63 / 919 / 5 / 0.98
-# (experiment X3); 292-355 64 / 948 / 3 / 0.99 against 64 / 910 / 4 / 0.95 (rule AA;
+# (experiment X3); 292-355 64 / 948 / 3 / 0.98 against 64 / 910 / 4 / 0.95 (rule AA;
 # docs/findings.md, "Setting X' adopted").
 _SOFTMAX_DEFAULTS = {
     ("pendulum", "swingup"): dict(late_ridge=1e-3, model_batch=500, replay_batch=200,
