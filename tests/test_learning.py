@@ -10,10 +10,9 @@ run after episode 20, which starts near hanging (angle 3.07 rad), so that the cr
 returns span the swing-up: after an episode started near the upright the correlation reads
 the noise of nearly level returns (-0.13 to 0.78 after episodes 16, 18 and 21-23 of this run,
 0.95-0.96 after 17 and 28), against 0.95-0.99 after each of its episodes 14-29 started near
-hanging. The default before X'
-succeeded from hanging still after every episode from 10 to 40 of this seed, and the test then
-read episode 14; with X' that is the first, so the test reads episode 20 instead, 6 episodes
-into the steady stretch, as it was 4 episodes into it before.
+hanging. The default before X' succeeded from hanging still after every episode from 10 to 40
+of this seed, and the test then read episode 14; with X' that is the first such episode, so
+the test reads episode 20 instead, 6 episodes into the steady stretch (4 before).
 The run is chosen where the policy is steady around the episode tested (its
 success dips after some episodes on other seeds, see the README), so that last-bit
 differences of BLAS and libm on other machines, which change a run a little, do not turn the
