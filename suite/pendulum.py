@@ -113,12 +113,14 @@ class SwingUp(base.Task):
         return obs
 
     def get_reward(self, physics: Physics) -> float:
-        """Reward (23) of the state after the step: `reward_of_states` to the bit, on floats."""
-        angle, velocity = physics.angle(), physics.angular_velocity()
-        return float(np.exp(-(angle * angle) / self.nu1 - (velocity * velocity) / self.nu2))
+        """Reward (23) of the state after the step (on floats: no NumPy arrays to build)."""
+        return float(self._reward(physics.angle(), physics.angular_velocity()))
 
     def reward_of_states(self, angle, velocity) -> np.ndarray:
         """Reward (23) of states given as arrays of wrapped angles and velocities (..., 1)."""
         angle, velocity = np.asarray(angle), np.asarray(velocity)
-        return np.exp(-angle**2 / self.nu1 - velocity**2 / self.nu2).reshape(
-            angle.shape[:-1] if angle.ndim else ())
+        return self._reward(angle, velocity).reshape(angle.shape[:-1] if angle.ndim else ())
+
+    def _reward(self, angle, velocity):
+        """(23): exp(-q^2/nu1 - qdot^2/nu2), of floats or of arrays."""
+        return np.exp(-(angle * angle) / self.nu1 - (velocity * velocity) / self.nu2)
