@@ -52,10 +52,9 @@ class SoftmaxActor(_NGnetActor):
 
     def act(self, state: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
         """A unit i ~ P(i|x), then u ~ P(u|x, i) (III-D 1-1); returns (clipped u, log P(u|x))."""
-        x = self._inputs(state)
-        u = float(self.net.sample(x, rng)[0, 0])
-        return (float(np.clip(u, -self.torque_limit, self.torque_limit)),
-                float(self.net.log_conditional(x, [[u]])[0]))
+        u, log_density = self.net.sample_with_log_density(self._inputs(state), rng)
+        u = float(u[0, 0])
+        return min(max(u, -self.torque_limit), self.torque_limit), float(log_density[0])
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
               critic: Critic, rng: np.random.Generator,

@@ -434,14 +434,18 @@ def lambda_returns(rewards: np.ndarray, bootstrap: np.ndarray, discount: np.ndar
     discounted returns, bootstrapped at the episode's end. `trace_lambda` may be an array
     (per step j): 0 at j cuts the return there (b_j alone follows R_j).
     """
-    returns = np.empty_like(rewards)
-    lambdas = np.broadcast_to(trace_lambda, rewards.shape)
-    following = bootstrap[-1]
-    for j in range(rewards.size - 1, -1, -1):
-        following = rewards[j] + discount[j] * ((1 - lambdas[j]) * bootstrap[j]
-                                                + lambdas[j] * following)
+    # The recursion on Python floats: the same double arithmetic as on NumPy's scalars, at a
+    # tenth of the cost a step.
+    rewards = np.asarray(rewards, dtype=float)
+    values, discounts = (np.asarray(a, dtype=float).tolist() for a in (bootstrap, discount))
+    lambdas = np.broadcast_to(trace_lambda, rewards.shape).tolist()
+    returns = rewards.tolist()
+    following = values[-1]
+    for j in range(len(returns) - 1, -1, -1):
+        following = returns[j] + discounts[j] * ((1 - lambdas[j]) * values[j]
+                                                 + lambdas[j] * following)
         returns[j] = following
-    return returns
+    return np.array(returns)
 
 
 def fallen(states: np.ndarray, config: AgentConfig) -> np.ndarray | bool:

@@ -303,7 +303,11 @@ class NGnet:
 
     def _unit_weights(self, xt: np.ndarray) -> np.ndarray:
         """N_i(x) (1c) for a batch x~ (T, K) -> (T, M), normalised in the log domain."""
-        log_g = self._log_gaussians(xt)
+        return self._normalised(self._log_gaussians(xt))
+
+    @staticmethod
+    def _normalised(log_g: np.ndarray) -> np.ndarray:
+        """N_i(x) (1c) from log G_i(x) (T, M), which it overwrites."""
         log_g -= log_g.max(axis=1, keepdims=True)
         weights = _exp(log_g)
         weights /= weights.sum(axis=1, keepdims=True)
@@ -320,9 +324,20 @@ class NGnet:
         return outputs.reshape(xt.shape[0], self.n_units, self.output_dim)
 
     def _log_output_residual(self, y: np.ndarray, unit_outputs: np.ndarray) -> np.ndarray:
-        """-|y - W~_i x~|^2 / (2 sigma_i^2), (T, M)."""
-        residual = ((y[:, None, :] - unit_outputs) ** 2).sum(axis=2)
-        return -0.5 * residual / self._variance
+        """-|y - W~_i x~|^2 / (2 sigma_i^2), (T, M).
+
+        Output by output, the sum over them written out: NumPy's `sum(axis=2)` of the
+        squares to the bit, without its slow loops over so short an axis.
+        """
+        residual = np.subtract(y[:, :1], unit_outputs[..., 0])
+        residual *= residual
+        for output in range(1, self.output_dim):
+            difference = np.subtract(y[:, output:output + 1], unit_outputs[..., output])
+            difference *= difference
+            residual += difference
+        residual *= -0.5
+        residual /= self._variance
+        return residual
 
     def _check_x(self, x) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -399,11 +414,25 @@ class NGnet:
         """y ~ P(y | x): a unit i ~ N_i(x), then y ~ Normal(W~_i x~, sigma_i^2 I); (T, D)."""
         self._require_units()
         xt = self._augment(self._check_x(x))
-        weights = self._unit_weights(xt)
+        return self._draw(self._unit_weights(xt), self._unit_outputs(xt), rng)
+
+    def sample_with_log_density(self, x, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+        """`sample` and `log_conditional` of the drawn y in one pass: (T, D) and (T,)."""
+        self._require_units()
+        xt = self._augment(self._check_x(x))
+        log_g, outputs = self._log_gaussians(xt), self._unit_outputs(xt)
+        log_weights = log_g - _logsumexp(log_g, axis=1)
+        y = self._draw(self._normalised(log_g), outputs, rng)
+        joint = log_weights + self._log_output_density(y, outputs)
+        return y, _logsumexp(joint, axis=1)[:, 0]
+
+    def _draw(self, weights: np.ndarray, outputs: np.ndarray,
+              rng: np.random.Generator) -> np.ndarray:
+        """A unit i ~ `weights` (T, M), then y ~ Normal(`outputs`_i (T, M, D), sigma_i^2 I)."""
         cumulative = np.cumsum(weights, axis=1)
-        draws = rng.random((xt.shape[0], 1)) * cumulative[:, -1:]
+        draws = rng.random((weights.shape[0], 1)) * cumulative[:, -1:]
         units = np.minimum((cumulative < draws).sum(axis=1), self.n_units - 1)
-        means = self._unit_outputs(xt)[np.arange(xt.shape[0]), units]
+        means = outputs[np.arange(weights.shape[0]), units]
         noise = rng.standard_normal(means.shape)
         return means + np.sqrt(self._variance[units])[:, None] * noise
 
@@ -573,27 +602,33 @@ class NGnet:
         mahalanobis = self._mahalanobis(xts, outer)
         if manage_units and self._produce_for(xts, ys, outer, mahalanobis):
             mahalanobis = self._mahalanobis(xts, outer)
-        # E-step (3) for the whole batch, in the log domain: (B, M).
-        log_joint = self._log_norm - 0.5 * mahalanobis + self._log_output_residual(
-            ys, self._unit_outputs(xts))
+        # E-step (3) for the whole batch, in the log domain: (B, M), in place.
+        log_joint = np.subtract(self._log_norm, np.multiply(mahalanobis, 0.5, out=mahalanobis),
+                                out=mahalanobis)
+        log_joint += self._log_output_residual(ys, self._unit_outputs(xts))
         log_joint -= log_joint.max(axis=1, keepdims=True)
         posterior = _exp(log_joint)
-        responsibility = (weights / posterior.sum(axis=1))[:, None] * posterior
-        responsibility[responsibility <= _NEGLIGIBLE] = 0.0
+        responsibility = np.multiply(posterior, (weights / posterior.sum(axis=1))[:, None],
+                                     out=posterior)
+        responsibility *= responsibility > _NEGLIGIBLE  # the rest set to 0
         # lambda(t) and eta(t) (7b) of the B steps: 1/eta_j = 1 + lambda_j / eta_{j-1}.
         steps = self.t + 1 + np.arange(xts.shape[0])
         discount = np.minimum(cfg.max_discount, 1.0 - (1.0 - cfg.discount_a) / (
             cfg.discount_a * steps + cfg.discount_b))
         product = np.cumprod(discount)
         eta = 1.0 / (product * (1.0 / self.eta + np.cumsum(1.0 / product)))
-        # (7a) in each unit's own time: sample j is forgotten by lambda_k^P_ik for k > j.
-        log_forget = responsibility * np.log(discount)[:, None]  # (B, M)
-        later = np.cumsum(log_forget[::-1], axis=0)[::-1] - log_forget  # sum over k > j
+        # (7a) in each unit's own time: sample j is forgotten by lambda_k^P_ik for k > j;
+        # over the units the batch reaches (the others are left as they are).
         units = np.nonzero(responsibility.any(axis=0))[0]
-        gain = (np.exp(later[:, units]) * responsibility[:, units]).T  # (U, B)
-        self._stats[units] = (self._stats[units] * np.exp(later[0, units]
-                                                           + log_forget[0, units])[:, None]
-                              + gain @ features)
+        reached = (responsibility if units.size == responsibility.shape[1]
+                   else responsibility[:, units])  # (B, U)
+        log_forget = reached * np.log(discount)[:, None]
+        later = np.cumsum(log_forget[::-1], axis=0)[::-1] - log_forget  # sum over k > j
+        # exp(later) only where a sample reaches a unit: elsewhere its gain is 0 either way.
+        gain = np.exp(later, out=np.zeros_like(later), where=reached != 0.0)
+        gain *= reached  # (B, U)
+        self._stats[units] = (self._stats[units] * np.exp(later[0] + log_forget[0])[:, None]
+                              + gain.T @ features)
         log_keep = np.log1p(-eta)  # usage (7a) with f = 1 decays by (1 - eta_k)
         later_keep = np.cumsum(log_keep[::-1])[::-1] - log_keep
         self._usage = (self._usage * math.exp(log_keep.sum())

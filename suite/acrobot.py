@@ -4,7 +4,6 @@ import collections
 import functools
 
 import numpy as np
-from dm_control.mujoco import Physics as _MujocoPhysics
 from dm_control.rl import control
 from dm_control.suite import base
 
@@ -34,7 +33,7 @@ def balance(time_limit: float = _DEFAULT_TIME_LIMIT, random=None, environment_kw
                                control_timestep=common.CONTROL_TIMESTEP, **environment_kwargs)
 
 
-class Physics(_MujocoPhysics):
+class Physics(common.Physics):
     """Physics of the acrobot with named accessors."""
 
     @functools.cached_property
@@ -43,11 +42,11 @@ class Physics(_MujocoPhysics):
 
     def angles(self) -> np.ndarray:
         """Shoulder angle from the upright and elbow angle, wrapped to [-pi, pi)."""
-        return common.wrap_angle(self.data.qpos[self._joints[0]])
+        return common.wrap_angle(self.qpos[self._joints[0]])
 
     def velocities(self) -> np.ndarray:
         """Joint angular velocities, rad/s."""
-        return self.data.qvel[self._joints[1]]
+        return self.qvel[self._joints[1]]
 
     def torque_limit(self) -> float:
         """The elbow motor's torque limit umax."""

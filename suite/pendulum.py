@@ -4,7 +4,6 @@ import collections
 import functools
 
 import numpy as np
-from dm_control.mujoco import Physics as _MujocoPhysics
 from dm_control.rl import control
 from dm_control.suite import base
 
@@ -43,7 +42,7 @@ def swingup(time_limit: float = _DEFAULT_TIME_LIMIT, random=None, environment_kw
                                control_timestep=common.CONTROL_TIMESTEP, **environment_kwargs)
 
 
-class Physics(_MujocoPhysics):
+class Physics(common.Physics):
     """Physics of the pendulum with named accessors."""
 
     @functools.cached_property
@@ -53,11 +52,11 @@ class Physics(_MujocoPhysics):
 
     def angle(self) -> float:
         """Angle of the pole from the upright, wrapped to [-pi, pi)."""
-        return common.wrap_scalar(self.data.qpos[self._hinge[0]])
+        return common.wrap_scalar(self.qpos[self._hinge[0]])
 
     def angular_velocity(self) -> float:
         """Angular velocity of the pole, rad/s."""
-        return float(self.data.qvel[self._hinge[1]])
+        return float(self.qvel[self._hinge[1]])
 
     def torque_limit(self) -> float:
         """The motor's torque limit umax."""

@@ -110,6 +110,20 @@ def test_lambda_returns_by_hand():
     np.testing.assert_allclose(half, [g0, g1, g2])
 
 
+def test_lambda_returns_are_the_recursion_on_numpy_arrays_to_the_bit():
+    rng = np.random.default_rng(0)
+    rewards, bootstrap = rng.uniform(0.0, 1.0, 700), rng.uniform(-5.0, 50.0, 700)
+    discount = np.full(700, 0.99)
+    trace_lambda = np.where(rng.random(700) < 0.02, 0.0, 0.95 ** 0.1)  # with cuts
+    expected, following = np.empty(700), bootstrap[-1]
+    for j in range(699, -1, -1):  # the recursion element by element, on NumPy's scalars
+        following = rewards[j] + discount[j] * ((1 - trace_lambda[j]) * bootstrap[j]
+                                                + trace_lambda[j] * following)
+        expected[j] = following
+    np.testing.assert_array_equal(lambda_returns(rewards, bootstrap, discount, trace_lambda),
+                                  expected)
+
+
 def mixture_density(net, x, u):
     """P(u | x) of an NGnet computed directly from its parameters."""
     xt = np.append(x, 1.0)

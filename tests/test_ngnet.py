@@ -122,6 +122,29 @@ def test_log_conditional_is_a_density():
     np.testing.assert_allclose(posterior.sum(axis=1), 1.0)
 
 
+def test_sample_with_log_density_is_sample_then_log_conditional_to_the_bit():
+    x, y = sample_true_ngnet(np.random.default_rng(6), 3000)
+    net = started_net(NGnetConfig()).fit(x, y, n_iter=30)
+    xs = np.random.default_rng(7).uniform(-3.0, 3.0, (50, 2))
+    drawn, log_density = net.sample_with_log_density(xs, np.random.default_rng(8))
+    alone = net.sample(xs, np.random.default_rng(8))
+    np.testing.assert_array_equal(drawn, alone)
+    np.testing.assert_array_equal(log_density, net.log_conditional(xs, alone))
+
+
+@pytest.mark.parametrize("outputs", [1, 3])
+def test_output_residuals_are_numpys_sum_over_outputs_to_the_bit(outputs):
+    """_log_output_residual writes the sum over the outputs out: the same bits as sum(axis)."""
+    rng = np.random.default_rng(outputs)
+    net = NGnet(2, outputs)
+    for mean in rng.standard_normal((7, 2)):
+        net.add_unit(mean, rng.standard_normal(outputs), variance=rng.uniform(0.1, 2.0))
+    y = rng.standard_normal((300, outputs)) * 10.0
+    unit_outputs = rng.standard_normal((300, 7, outputs)) * 10.0
+    expected = -0.5 * ((y[:, None, :] - unit_outputs) ** 2).sum(axis=2) / net.variances
+    np.testing.assert_array_equal(net._log_output_residual(y, unit_outputs), expected)
+
+
 def test_weight_two_is_a_doubled_posterior_and_weight_zero_changes_nothing():
     x, y = sample_true_ngnet(np.random.default_rng(7), 500)
     net = started_net(NGnetConfig()).partial_fit(x, y, manage_units=False)

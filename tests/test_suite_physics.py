@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
 
 import suite
 from suite import rollout
@@ -150,6 +152,34 @@ def test_bad_action_raises_before_reaching_physics(action, message):
     with pytest.raises(ValueError, match=message):
         env.step(action)
     assert env.physics.data.time == before
+
+
+@pytest.mark.parametrize("domain,task", suite.ALL_TASKS)
+def test_the_suites_step_makes_dm_controls_mujoco_calls(domain, task):
+    """common.Physics.step, the cheaper step, leaves the physics as dm_control's step does."""
+    ours, theirs = (suite.load(domain, task).physics for _ in range(2))
+    rng = np.random.default_rng(0)
+    for physics in (ours, theirs):
+        physics.data.qpos[:] = [0.5, -0.3][:physics.model.nq]
+        physics.forward()
+    for torque in rng.uniform(-30.0, 30.0, 50):
+        ours.set_control([torque])
+        theirs.set_control([torque])
+        ours.step(2)
+        dm_mujoco.Physics.step(theirs, 2)
+    for field in ("qpos", "qvel", "xpos", "xquat", "qacc", "time"):
+        assert np.array_equal(getattr(ours.data, field), getattr(theirs.data, field)), field
+
+
+def test_an_unstable_state_raises_physics_error_as_in_dm_control():
+    physics = suite.load("pendulum", "swingup").physics
+    physics.data.qvel[0] = np.nan
+    with pytest.raises(control.PhysicsError, match="mjWARN_BADQVEL"):
+        physics.step()
+    physics.data.qvel[0] = np.inf
+    with physics.suppress_physics_errors():  # logged, not raised
+        physics.step()
+    assert np.isfinite(physics.data.qvel).all()  # MuJoCo reset the state
 
 
 def test_unknown_names_list_the_valid_ones():
