@@ -453,7 +453,9 @@ class NGnet:
                                           np.array([variance]))
         self._stats = np.vstack([self._stats, row])
         self._usage = np.append(self._usage, samples * self.eta)  # as many samples in (7a)
-        self._m_step()
+        # (8), (9) for the new unit alone: the others' parameters are those of their sums.
+        for name, value in zip(self._PARAMETERS, self._solve(row)):
+            setattr(self, name, np.concatenate([getattr(self, name), value]))
 
     def _shape_stats(self, means: np.ndarray, regressors: np.ndarray, width: np.ndarray,
                      variances: np.ndarray) -> np.ndarray:

@@ -145,6 +145,19 @@ def test_output_residuals_are_numpys_sum_over_outputs_to_the_bit(outputs):
     np.testing.assert_array_equal(net._log_output_residual(y, unit_outputs), expected)
 
 
+def test_parameters_are_always_those_of_the_sums_to_the_bit():
+    """add_unit solves only the new unit, the mini-batch step only the units it reached: the
+    parameters stay exactly what a solve of every unit from its sums gives."""
+    x, y = sample_true_ngnet(np.random.default_rng(9), 600)
+    net = NGnet(2, 1, NGnetConfig(init_width=0.3, produce_distance=1.5))
+    net.partial_fit(x, y, batch_size=50)
+    assert net.n_units > 5  # units were produced along the way
+    solved = copy.deepcopy(net)
+    solved._m_step()
+    for name in NGnet._PARAMETERS:
+        np.testing.assert_array_equal(getattr(net, name), getattr(solved, name), name)
+
+
 def test_weight_two_is_a_doubled_posterior_and_weight_zero_changes_nothing():
     x, y = sample_true_ngnet(np.random.default_rng(7), 500)
     net = started_net(NGnetConfig()).partial_fit(x, y, manage_units=False)
