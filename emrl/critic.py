@@ -434,8 +434,8 @@ def lambda_returns(rewards: np.ndarray, bootstrap: np.ndarray, discount: np.ndar
     discounted returns, bootstrapped at the episode's end. `trace_lambda` may be an array
     (per step j): 0 at j cuts the return there (b_j alone follows R_j).
     """
-    # The recursion on Python floats: the same double arithmetic as on NumPy's scalars, at a
-    # tenth of the cost a step.
+    # The recursion on Python floats: the same double arithmetic as on NumPy's scalars,
+    # without their cost a call.
     rewards = np.asarray(rewards, dtype=float)
     values, discounts = (np.asarray(a, dtype=float).tolist() for a in (bootstrap, discount))
     lambdas = np.broadcast_to(trace_lambda, rewards.shape).tolist()
