@@ -47,7 +47,7 @@ class AgentConfig:
     # (emrl reproduce --seeds 8 --first-seed 20 --tasks pendulum/swingup --actors softmax
     # --no-figures --grid value_replay=1,3). On the 40 held-out seeds, with actor_memory=0,
     # not steadier (0.86 against 0.87) but sooner to the first success (median 11 against
-    # 13.5; README). The pendulum's soft-max actor: 2 (`_SOFTMAX_DEFAULTS`) [here]
+    # 13.5; README) [here]
     value_replay_lambda: float = 0.0  # lambda, per decision step, of those targets: lambda-
     # returns over the buffer's transitions, cut where an episode ends; 0: one-step [here]
     value_target: str = "behaviour"  # V + model form, those passes' one-step targets:
@@ -501,16 +501,20 @@ _TASK_DEFAULTS = {
 # against 32 / 430 / 3 / 0.91; fresh seeds 100-131 32 / 432 / 3 / 0.94 against 32 / 446 / 6 /
 # 0.89; after adoption, 132-163 31 / 472 / 1 / 0.99 against 31 / 479 / 4 / 0.92, held-out a
 # tie (docs/findings.md, "V's ridge lowered after 15 episodes").
-# Setting X' (since 2026-12-23; before it model_batch 20, replay_batch 20, the on-line critic
-# step within the episode, all the buffer's states in the actor's fit, value_replay 3): a
+# Setting X (since the evening of 2026-12-23; before it model_batch 20, replay_batch 20, the
+# on-line critic step within the episode, all the buffer's states in the actor's fit): a
 # quarter of the cost of a learning episode (docs/findings.md, "Speed"), and on fresh seeds
-# against the learner before it: 228-291 63 / 927 / 3 / 0.99 against 63 / 919 / 5 / 0.98
-# (experiment X3); 292-355 64 / 948 / 3 / 0.98 against 64 / 910 / 4 / 0.95 (rule AA;
-# docs/findings.md, "Setting X' adopted").
+# 164-227 as good as the learner before it (experiment X2). Setting X' (X with value_replay
+# 2), the default on 2026-12-23 until rule CC: 228-291 63 / 927 / 3 / 0.99 against 63 / 919 /
+# 5 / 0.98 (experiment X3); 292-355 64 / 948 / 3 / 0.98 against 64 / 910 / 4 / 0.95 (rule AA),
+# but the critic benchmark's targets missed on two of four draws. Rule CC: X on fresh seeds
+# 420-483 64 / 892 / 1 / 0.99 against X''s 64 / 874 / 4 / 0.97, the critic benchmark's
+# targets met on all four draws, 0.130-0.148 s a learning episode (docs/findings.md,
+# "Setting X adopted").
 _SOFTMAX_DEFAULTS = {
     ("pendulum", "swingup"): dict(late_ridge=1e-3, model_batch=500, replay_batch=200,
                                   online_critic=False, actor_states=250,
-                                  actor_states_weighted=True, value_replay=2),
+                                  actor_states_weighted=True),
 }
 
 

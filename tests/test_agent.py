@@ -265,17 +265,17 @@ def test_the_stability_check_on_dhp_fits_is_the_value_gradient_critics_for_both_
                       ("gradient", "default"): True, ("gradient", "best"): False}
 
 
-def test_the_late_ridge_and_setting_x_prime_are_the_pendulum_soft_max_actors_alone():
-    x_prime = dict(late_ridge=1e-3, model_batch=500, replay_batch=200, online_critic=False,
-                   actor_states=250, actor_states_weighted=True, value_replay=2)
+def test_the_late_ridge_and_setting_x_are_the_pendulum_soft_max_actors_alone():
+    setting_x = dict(late_ridge=1e-3, model_batch=500, replay_batch=200, online_critic=False,
+                     actor_states=250, actor_states_weighted=True, value_replay=3)
     plain = AgentConfig()
     for domain, task in (("pendulum", "swingup"), ("acrobot", "balance")):
         for actor in ("softmax", "gradient"):
             for critic in ("default", "faithful"):
                 config = default_config(domain, task, actor, critic)
-                values = {key: getattr(config, key) for key in x_prime}
+                values = {key: getattr(config, key) for key in setting_x}
                 if (domain, actor, critic) == ("pendulum", "softmax", "default"):
-                    assert values == x_prime
+                    assert values == setting_x
                 else:  # the faithful critic's own values, or AgentConfig's
                     assert values["late_ridge"] == 0.0 and not values["actor_states"]
                     assert values["model_batch"] == plain.model_batch, (domain, actor, critic)
@@ -310,7 +310,7 @@ def test_a_config_written_before_an_option_existed_reads_back_at_its_old_behavio
     assert (old.actor_update, old.value_replay, old.actor_memory, old.model_samples) == (
         "online", 0, 0.0, 0)
     assert (config.actor_update, config.value_replay, config.actor_memory,
-            config.model_samples) == ("batch", 2, 0.8, 6000)
+            config.model_samples) == ("batch", 3, 0.8, 6000)
     assert AgentConfig.from_dict(config.to_dict()) == config
 
 
