@@ -406,8 +406,14 @@ class NGnet:
         y = self._check_y(y, x.shape[0])
         xt = self._augment(x)
         log_g = self._log_gaussians(xt)
-        log_weights = log_g - _logsumexp(log_g, axis=1)
-        joint = log_weights + self._log_output_density(y, self._unit_outputs(xt))
+        return self._mixture_log_density(log_g - _logsumexp(log_g, axis=1),
+                                         self._unit_outputs(xt), y)
+
+    def _mixture_log_density(self, log_weights: np.ndarray, unit_outputs: np.ndarray,
+                             y: np.ndarray) -> np.ndarray:
+        """log P(y | x) = log sum_i N_i(x) Normal(y; W~_i x~, sigma_i^2 I), (T,), from log N_i
+        (T, M) and W~_i x~ (T, M, D)."""
+        joint = log_weights + self._log_output_density(y, unit_outputs)
         return _logsumexp(joint, axis=1)[:, 0]
 
     def sample(self, x, rng: np.random.Generator) -> np.ndarray:
@@ -423,8 +429,7 @@ class NGnet:
         log_g, outputs = self._log_gaussians(xt), self._unit_outputs(xt)
         log_weights = log_g - _logsumexp(log_g, axis=1)
         y = self._draw(self._normalised(log_g), outputs, rng)
-        joint = log_weights + self._log_output_density(y, outputs)
-        return y, _logsumexp(joint, axis=1)[:, 0]
+        return y, self._mixture_log_density(log_weights, outputs, y)
 
     def _draw(self, weights: np.ndarray, outputs: np.ndarray,
               rng: np.random.Generator) -> np.ndarray:
