@@ -1,11 +1,9 @@
 """Wall time of one learning episode, split into its parts, next to raw mujoco.mj_step loops.
 
     python benchmarks/episode_cost.py [--warmup 30] [--episodes 5] [--tasks pendulum/swingup,...]
-                                      [--critic default|best|faithful|value_gradient]
-                                      [--set KEY=VALUE ...]
+                                      [--preset emrl] [--set KEY=VALUE ...]
 
-Per task, the default learner (the `--critic` variant and the `--set` overrides, as in `emrl
-train`) is trained for `--warmup` episodes (30: its networks have their units and the critic's
+Per task, the preset's learner (with the `--set` overrides, as in `emrl train`) is trained for `--warmup` episodes (30: its networks have their units and the critic's
 2000-transition buffer is full, as in the rest of a 40-episode run: the cost of the replay
 grows with the buffer),
 then `--episodes` more are timed, split into:
@@ -29,7 +27,8 @@ import suite
 from emrl import agent as agent_module
 from emrl import evaluation, run
 from emrl.agent import Agent, critic_diagnostics
-from emrl.config import CRITICS, default_config, parse_overrides, with_overrides
+from emrl.config import parse_overrides, with_overrides
+from emrl.presets import preset
 from suite import rollout
 
 
@@ -64,8 +63,8 @@ def raw_step_seconds(env, steps: int) -> float:
 
 
 def measure(domain: str, task: str, warmup: int, episodes: int, overrides: dict[str, str],
-            critic: str = "default") -> dict:
-    config = with_overrides(default_config(domain, task, critic=critic), overrides)
+            preset_name: str = "emrl") -> dict:
+    config = with_overrides(preset(domain, task, preset_name), overrides)
     rng = np.random.default_rng(0)
     env = run.make_env(config, 0)
     eval_env = suite.load(domain, task)
@@ -102,7 +101,7 @@ def measure(domain: str, task: str, warmup: int, episodes: int, overrides: dict[
     medians = {name: float(np.median(values)) for name, values in parts.items()}
     return {"medians": medians, "raw": raw, "control_steps": control_steps,
             "physics_steps": physics_steps, "seconds": control_steps * env.control_timestep(),
-            "units": (agent.critic.n_units, agent.actor.net.n_units)}
+            "units": (agent.critic_units, agent.actor.net.n_units)}
 
 
 def main() -> None:
@@ -110,7 +109,7 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=30)
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--tasks", default="pendulum/swingup,acrobot/balance")
-    parser.add_argument("--critic", default="default", choices=("default", *CRITICS))
+    parser.add_argument("--preset", default="emrl")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config value (repeatable)")
     args = parser.parse_args()
@@ -122,7 +121,7 @@ def main() -> None:
         try:
             with threadpool_limits(1):
                 result = measure(domain, task, args.warmup, args.episodes, overrides,
-                                 args.critic)
+                                 args.preset)
         except ValueError as error:
             parser.error(str(error))
         raw, medians = result["raw"], result["medians"]

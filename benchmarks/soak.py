@@ -12,7 +12,7 @@ import argparse
 import ctypes
 import resource
 
-from emrl import config, run
+from emrl import presets, run
 
 
 def resident_mib() -> float:
@@ -49,7 +49,7 @@ def main() -> None:
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1; got {args.episodes}")
     try:
-        cfg = config.default_config(args.domain, args.task)
+        cfg = presets.preset(args.domain, args.task)
     except ValueError as error:
         parser.error(str(error))
     run.train(cfg, args.seed, args.episodes, progress=progress)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critic import Critic, quadrature_grid, softmax_policy
+from emrl.critics import Critic, action_gradient, q_grid, quadrature_grid, softmax_policy
 from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 
@@ -17,7 +17,7 @@ class _NGnetActor:
         self.config = config
         self.features = StateFeatures(config.state_scale, config.periodic_inputs)
         self.torque_limit = float(torque_limit)
-        self.net = NGnet(self.features.dim, 1, config.actor_net)
+        self.net = NGnet(self.features.dim, 1, config.ngnet("actor_net"))
         variance = config.initial_exploration**2
         if config.actor_grid:  # units tiling the state box |x_k| <= state_scale_k
             for centre in self.features.grid(config.actor_grid):
@@ -44,7 +44,7 @@ class _NGnetActor:
         actor, what its critic would give one."""
         cfg = self.config
         grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
-        return grid, softmax_policy(critic.q_grid(states, grid), cfg.temperature)
+        return grid, softmax_policy(q_grid(critic, states, grid), cfg.temperature)
 
 
 class SoftmaxActor(_NGnetActor):
@@ -62,8 +62,8 @@ class SoftmaxActor(_NGnetActor):
         """Fits the actor to the soft-max policy at `states`, each state counting as `count`
         samples (a subsample standing for a larger set); returns weight diagnostics.
 
-        `actor_update` "online": the modified on-line EM (22), `actor_sweeps` shuffled passes
-        in mini-batches of `actor_batch`; "batch": `actor_iterations` of weighted batch EM
+        `actor_update` "online": the modified on-line EM (22), a shuffled pass in
+        mini-batches of `actor_batch`; "batch": `actor_iterations` of weighted batch EM
         over the same samples, from the current units (a unit is produced first at each state
         far from all units), each unit anchored by `actor_anchor` pseudo-samples of its old
         parameters, keeping the fraction `actor_memory` of their sums from before.
@@ -103,10 +103,9 @@ class SoftmaxActor(_NGnetActor):
         if cfg.actor_fit == "quadrature":  # the samples (x, u_j), state by state
             xs = np.repeat(inputs, grid.size, axis=0)
             us = np.tile(grid, inputs.shape[0])[:, None]
-        for _ in range(cfg.actor_sweeps):
-            order = rng.permutation(weights.size)
-            self.net.partial_fit(xs[order], us[order], weight=weights[order],  # (22)
-                                 batch_size=cfg.actor_batch)
+        order = rng.permutation(weights.size)
+        self.net.partial_fit(xs[order], us[order], weight=weights[order],  # (22)
+                             batch_size=cfg.actor_batch)
         return {"actor_weight_ess": float(effective)}
 
 
@@ -130,7 +129,8 @@ class GradientActor(_NGnetActor):
         soft-max actor's batch fit)."""
         cfg = self.config
         current = self.deterministic(states)
-        targets = current + cfg.gradient_step * critic.action_gradient(states, current)
+        targets = current + cfg.gradient_step * action_gradient(critic, states, current,
+                                                                self.torque_limit)
         targets = np.clip(targets, -self.torque_limit, self.torque_limit)[:, None]
         inputs = self._inputs(states)
         if cfg.actor_update == "batch":

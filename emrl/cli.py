@@ -1,4 +1,8 @@
-"""The `emrl` command: parses, validates and prints; the work is done elsewhere."""
+"""emrl: on-line EM reinforcement learning (Yoshimoto, Ishii & Sato 2000) on MuJoCo tasks.
+
+Train a preset with `emrl train pendulum swingup --out runs/p`, many seeds with
+`emrl reproduce`, and list the presets' values with `emrl presets`.
+"""
 
 import argparse
 import os
@@ -18,9 +22,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="emrl", description=__doc__)
+    parser = _Parser(prog="emrl", description=__doc__,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     commands.add_parser("tasks", help="list the suite's tasks")
+    presets = commands.add_parser("presets", help="print every value of a task's presets")
+    presets.add_argument("domain", nargs="?", help="e.g. pendulum (default: every task)")
+    presets.add_argument("task", nargs="?", help="e.g. swingup")
     render = commands.add_parser("render",
                                  help="render a policy's episode: video, stroboscope, plot")
     render.add_argument("domain", help="e.g. pendulum (emrl tasks lists them)")
@@ -40,24 +48,23 @@ def _parser() -> argparse.ArgumentParser:
                                 help="train the on-line EM actor-critic; write a run folder")
     train.add_argument("domain", help="e.g. pendulum (emrl tasks lists them)")
     train.add_argument("task", help="e.g. swingup")
-    train.add_argument("--episodes", type=_positive_int, default=30,
+    train.add_argument("--episodes", type=_positive_int, default=40,
                        help="episodes to train (default: %(default)s)")
     train.add_argument("--seed", type=_non_negative_int, default=0,
                        help="the run's seed: all its randomness (default: %(default)s)")
     train.add_argument("--out", type=pathlib.Path, required=True, help="run folder to write")
-    train.add_argument("--actor", choices=("softmax", "gradient"), default="softmax")
-    train.add_argument("--critic", choices=("default", "best", "faithful", "value_gradient"),
-                       default="default",
-                       help="default: the task's (pendulum best, acrobot value_gradient)")
+    train.add_argument("--preset", default="emrl",
+                       help="emrl, previous or faithful (default: %(default)s; emrl presets)")
     train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help="override a config value, e.g. temperature=0.3 (repeatable)")
+                       help="override one value of the preset, e.g. temperature=0.3 "
+                            "(repeatable; emrl presets lists the keys)")
     train.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
     train.add_argument("--resume", action="store_true",
                        help="continue the run in --out (its own config and seed) to --episodes")
     train.add_argument("--no-media", action="store_true", help="skip the video and pictures")
 
     reproduce = commands.add_parser(
-        "reproduce", help="many seeds x tasks x actors (x a config grid), then a report")
+        "reproduce", help="many seeds x tasks x presets (x a config grid), then a report")
     reproduce.add_argument("--seeds", type=_positive_int, default=10,
                            help="seeds per group (default: %(default)s)")
     reproduce.add_argument("--first-seed", type=_non_negative_int, default=0,
@@ -66,10 +73,8 @@ def _parser() -> argparse.ArgumentParser:
                            help="the budget of each run (default: %(default)s)")
     reproduce.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
                            help="comma-separated DOMAIN/TASK")
-    reproduce.add_argument("--actors", default="softmax,gradient", help="comma-separated")
-    reproduce.add_argument("--critics", default="default",
-                           help="comma-separated: default (each task's), best, faithful, "
-                                "value_gradient")
+    reproduce.add_argument("--presets", default="emrl,previous",
+                           help="comma-separated (default: %(default)s)")
     reproduce.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                            help="override a config value in every run (repeatable)")
     reproduce.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2",
@@ -117,6 +122,26 @@ def _tasks(args) -> None:
         print(f"{domain} {task}")
 
 
+def _presets(args) -> None:
+    from emrl import presets
+
+    if (args.domain is None) != (args.task is None):
+        raise ValueError("emrl presets takes a DOMAIN and a TASK, or neither")
+    columns = [c for c in presets.COLUMNS
+               if args.domain is None or c[:2] == (args.domain, args.task)]
+    if not columns:
+        presets.preset(args.domain, args.task)  # raises naming the valid tasks
+    width = max(len(key) for key in presets.TABLE)
+    print(" " * width + "".join(f"  {f'{d}/{t}/{n}':>24}" for d, t, n in columns))
+    for key, row in presets.TABLE.items():
+        values = [row[presets.COLUMNS.index(c)] for c in columns]
+        print(f"{key:<{width}}" + "".join(f"  {_shown(v):>24}" for v in values))
+
+
+def _shown(value) -> str:
+    return ",".join(f"{v:g}" for v in value) if isinstance(value, tuple) else f"{value}"
+
+
 def _render(args) -> None:
     from emrl import media
 
@@ -128,14 +153,14 @@ def _render(args) -> None:
 
 
 def _train(args) -> None:
-    from emrl import config, run
+    from emrl import config, presets, run
 
     if args.resume and args.overwrite:
         raise ValueError("--resume and --overwrite exclude each other")
     if not args.resume:
-        resolved = config.with_overrides(
-            config.default_config(args.domain, args.task, actor=args.actor, critic=args.critic),
-            config.parse_overrides(args.set))
+        overrides = config.parse_overrides(args.set)
+        resolved = config.with_overrides(presets.preset(args.domain, args.task, args.preset),
+                                         overrides)
         run.prepare_run_folder(args.out, overwrite=args.overwrite)
     from tqdm import tqdm
 
@@ -151,19 +176,11 @@ def _train(args) -> None:
                               media=not args.no_media)
         else:
             rows = run.train(resolved, args.seed, args.episodes, args.out, progress=progress,
-                             media=not args.no_media)
+                             media=not args.no_media, preset=args.preset, overrides=overrides)
     solved = run.episodes_to_success(rows)
     print(f"solved at episode {solved}" if solved else f"not solved in {args.episodes} episodes")
     for path in sorted(args.out.iterdir()):
         print(path)
-
-
-def _choices(text: str, allowed: tuple[str, ...], what: str) -> list[str]:
-    items = text.split(",")
-    for item in items:
-        if item not in allowed:
-            raise ValueError(f"unknown {what} {item!r}; valid: {', '.join(allowed)}")
-    return items
 
 
 def _grid(items: list[str]) -> dict[str, list[str]]:
@@ -183,8 +200,7 @@ def _reproduce(args) -> None:
     if args.address and args.backend != "ray":
         raise ValueError("--address needs --backend ray")
     jobs = reproduce.make_jobs(
-        suite.parse_tasks(args.tasks), _choices(args.actors, config.ACTORS, "actor"),
-        _choices(args.critics, ("default",) + config.CRITICS, "critic"),
+        suite.parse_tasks(args.tasks), args.presets.split(","),
         range(args.first_seed, args.first_seed + args.seeds), args.episodes,
         fixed=config.parse_overrides(args.set), grid=_grid(args.grid))
     run.make_writable_folder(args.out / "runs")
@@ -208,7 +224,7 @@ def _evaluate(args) -> None:
         print(f"{key}: {value}")
 
 
-_COMMANDS = {"tasks": _tasks, "render": _render, "train": _train, "reproduce": _reproduce,
+_COMMANDS = {"tasks": _tasks, "presets": _presets, "render": _render, "train": _train, "reproduce": _reproduce,
              "evaluate": _evaluate}
 
 

@@ -4,7 +4,7 @@ The behaviour policy is the pendulum's reference controller (energy pumping, LQR
 top) plus Gaussian noise of std `BEHAVIOUR_NOISE` N m, each noisy action held for the
 variant's `hold` steps; episodes start from the task's default distribution (near upright).
 The critic learns from these episodes only, as it would in training (on-line (13) and/or
-replay; with `mirror`, the replay also takes their reflections through the upright). After
+replay). After
 each episode it is compared with Monte-Carlo Q of the same policy:
   - at test pairs (x, u): x from visited states, u ~ U(-umax, umax); Q_MC(x, u) = the mean
     discounted return of `MC_ROLLOUTS` rollouts that hold u, then follow the policy;
@@ -24,9 +24,9 @@ import dataclasses
 import numpy as np
 
 import suite
-from emrl.agent import with_reflections
-from emrl.config import AgentConfig, default_config, with_overrides
-from emrl.critic import Critic
+from emrl.config import AgentConfig, with_overrides
+from emrl.critics import Critic, make_critic
+from emrl.presets import preset
 from emrl.run import run_episode
 from suite import controllers, rollout
 
@@ -35,22 +35,22 @@ MC_ROLLOUTS = 16
 HORIZON_SECONDS = 5.0  # Monte-Carlo returns are truncated here (gamma^500 = 0.007)
 MAX_ROLLOUTS = 1024  # rollouts at once, an MjData of ~1.8 MB each (--decompose: 1280 x 16)
 
-_Q_FORM = dict(advantage_critic="false", advantage_model="false")
-VARIANTS = {  # config overrides on the pendulum's defaults, as `emrl train --set` takes them
+_Q_FORM = dict(critic="q")
+VARIANTS = {  # overrides of the pendulum's emrl preset, as `emrl train --set` takes them
     "faithful (13)": dict(hold="1", trace_lambda="0", replay_sweeps="0", periodic_inputs="false",
                           **_Q_FORM),
     "traces": dict(hold="1", trace_lambda="0.8", replay_sweeps="1", **_Q_FORM),
     "replay": dict(hold="1", trace_lambda="0", replay_sweeps="3", **_Q_FORM),
     "hold 10": dict(hold="10", trace_lambda="0", replay_sweeps="0", **_Q_FORM),
     "hold+traces+replay": dict(hold="10", trace_lambda="0.95", replay_sweeps="3", **_Q_FORM),
-    "V+A": dict(advantage_model="false"),
+    "V+A": dict(critic="v_advantage"),
     "V+model (default)": dict(),
 }
 
 
 def variant_config(overrides: dict[str, str]) -> AgentConfig:
-    """The pendulum's default config with a variant's overrides."""
-    return with_overrides(default_config("pendulum", "swingup"), overrides)
+    """The pendulum's emrl preset with a variant's overrides."""
+    return with_overrides(preset("pendulum", "swingup"), overrides)
 
 
 class BehaviourLearner:
@@ -59,8 +59,7 @@ class BehaviourLearner:
     def __init__(self, config: AgentConfig, env):
         self.config = config
         self.reference = controllers.reference_policy(env)
-        self.critic = Critic(config, env.physics.torque_limit())
-        self.critic.policy = self.omega  # the lookahead of model_depth > 1 follows it
+        self.critic = make_critic(config, env.physics.torque_limit())
         self.umax = env.physics.torque_limit()
 
     def omega(self, states: np.ndarray) -> np.ndarray:
@@ -198,7 +197,7 @@ def held_outcome(env, states: np.ndarray, actions: np.ndarray, hold: int,
 
 def decomposable(config: AgentConfig) -> bool:
     """Whether `config` is the V + model form that `decompose_slope` needs."""
-    return config.advantage_critic and config.advantage_model
+    return config.critic == "v_model"
 
 
 def decompose_slope(critic: Critic, tests: TestSet, env, reference, seed: int
@@ -250,8 +249,7 @@ def evaluate_variant(config: AgentConfig, episodes: int, n_pairs: int = 40, n_st
     scores = []
     for _ in range(episodes):
         episode = run_episode(env, learner, behaviour_rng)
-        learner.critic.replay(with_reflections([episode.arrays()], config),
-                              learner.omega, rng)
+        learner.critic.replay([episode.arrays()], learner.omega, rng)
         scores.append(score(learner.critic, tests, learner.umax))
         if len(scores) in decompose:
             scores[-1].update(decompose_slope(learner.critic, tests, env, learner.reference,

@@ -27,7 +27,8 @@ def fingerprint(config: AgentConfig, seed: int, episodes: int) -> dict[str, obje
     for name, net in agent.nets().items():
         prints[name] = [net.n_units, repr(float(net.statistics()["xx"].sum())),
                         repr(float(net.regressors.sum()))]
+    nets = tuple(f"{name}/" for name in agent.nets())
     for key, value in sorted(agent.critic.state_arrays().items()):
-        if key not in ("critic_step_buffer", "critic_episodes"):
+        if not key.startswith(nets) and key != "critic_episodes":
             prints[key] = repr(float(np.asarray(value, dtype=float).sum()))
     return prints

@@ -27,8 +27,7 @@ The numerical traps of on-line EM and their guards (see the notes):
    nor is overwritten by far-away samples. While lambda(t) -> 1 this is the paper's estimator
    exactly (the same ratios); with a cap lambda < 1 it forgets per sample it explained;
 3. negative variance: sigma_i^2 from (8e) is clamped to `min_variance`;
-4. singular inputs: the covariance is regularised by r_i = ridge tr(Sigma_i) / N + ridge_floor
-   (or, with `ridge_scale="input"`, input d by ridge Sigma_i,dd + ridge_floor);
+4. singular inputs: the covariance is regularised by r_i = ridge tr(Sigma_i) / N + ridge_floor;
 5. frozen learning rate: lambda(t) is capped by `max_discount` < 1, so learning stays alive.
 """
 
@@ -78,9 +77,7 @@ class NGnetConfig:
     discount_a: float = 0.999  # a of lambda(t), 0 < a < 1
     discount_b: float = 1.0  # b of lambda(t), > 0
     max_discount: float = 1.0  # cap on lambda(t); < 1 keeps learning alive
-    ridge: float = 1e-2  # relative ridge on each covariance
-    ridge_scale: str = "trace"  # "trace": ridge x tr(Sigma_i) / N on every input (trap 4);
-    # "input": ridge x Sigma_i,dd on input d, each input regularised relative to its own spread
+    ridge: float = 1e-2  # relative ridge on each covariance, ridge x tr(Sigma_i) / N (trap 4)
     ridge_floor: float = 1e-8  # absolute ridge on each covariance, input units squared
     min_variance: float = 1e-6  # floor of sigma_i^2
 
@@ -98,7 +95,6 @@ class NGnetConfig:
             "discount_b": self.discount_b > 0,
             "max_discount": 0 < self.max_discount <= 1,
             "ridge": self.ridge >= 0,
-            "ridge_scale": self.ridge_scale in ("trace", "input"),
             "ridge_floor": self.ridge_floor > 0,
             "min_variance": self.min_variance > 0,
         }
@@ -239,17 +235,11 @@ class NGnet:
                 variance, log_det, log_norm)
 
     def _ridge(self, second: np.ndarray, mean: np.ndarray) -> np.ndarray:
-        """diag(r_i, 0) added to A_i (trap 4), (M, K, K), by `NGnetConfig.ridge_scale`."""
+        """diag(r_i, 0) added to A_i (trap 4), (M, K, K)."""
         cfg = self.config
-        if cfg.ridge_scale == "trace":
-            trace = np.trace(second, axis1=1, axis2=2) - 1.0 - (mean * mean).sum(axis=1)
-            ridge = cfg.ridge * np.maximum(trace, 0.0) / self.input_dim + cfg.ridge_floor
-            return ridge[:, None, None] * self._mask
-        spread = np.diagonal(second, axis1=1, axis2=2)[:, :-1] - mean * mean  # Sigma_i,dd
-        ridge = np.zeros_like(second)
-        inputs = np.arange(self.input_dim)
-        ridge[:, inputs, inputs] = cfg.ridge * np.maximum(spread, 0.0) + cfg.ridge_floor
-        return ridge
+        trace = np.trace(second, axis1=1, axis2=2) - 1.0 - (mean * mean).sum(axis=1)
+        ridge = cfg.ridge * np.maximum(trace, 0.0) / self.input_dim + cfg.ridge_floor
+        return ridge[:, None, None] * self._mask
 
     _PARAMETERS = ("_mean", "_prec_chol", "_precision", "_regressor", "_variance", "_log_det",
                    "_log_norm")
@@ -263,11 +253,9 @@ class NGnet:
             for name, value in zip(self._PARAMETERS, self._solve(self._stats[units])):
                 getattr(self, name)[units] = value
 
-    def set_ridge(self, ridge: float, scale: str | None = None) -> None:
-        """The covariance ridge (NGnetConfig.ridge, and `ridge_scale` if given) changed, every
-        unit re-solved (8), (9)."""
-        self.config = dataclasses.replace(self.config, ridge=ridge,
-                                          ridge_scale=scale or self.config.ridge_scale)
+    def set_ridge(self, ridge: float) -> None:
+        """The covariance ridge (NGnetConfig.ridge) changed, every unit re-solved (8), (9)."""
+        self.config = dataclasses.replace(self.config, ridge=ridge)
         if self.n_units:
             self._m_step()
 

@@ -1,4 +1,4 @@
-"""Many runs (tasks x actors x critics x config grid x seeds) on a backend, then aggregation.
+"""Many runs (tasks x presets x config grid x seeds) on a backend, then aggregation.
 
 Every run is `emrl.run.train` into its own folder `OUT/runs/NAME`, exactly as `emrl train`
 would write it (without media), so a finished run is read back, not redone, and an interrupted
@@ -40,6 +40,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from emrl import config as config_lib
+from emrl import presets as presets_lib
 from emrl import run
 
 BACKENDS = ("local", "ray")
@@ -52,12 +53,11 @@ PAPER_EPISODES = {("pendulum", "swingup", "softmax"): 17, ("acrobot", "balance",
 
 @dataclasses.dataclass(frozen=True)
 class Job:
-    """One training run: a task, an actor and critic variant, config overrides and a seed."""
+    """One training run: a task, a preset, config overrides and a seed."""
 
     domain: str
     task: str
-    actor: str
-    critic: str
+    preset: str
     seed: int
     episodes: int
     overrides: tuple[tuple[str, str], ...] = ()
@@ -65,46 +65,44 @@ class Job:
     @property
     def group(self) -> tuple:
         """What the seeds of a group share: everything but the seed."""
-        return (self.domain, self.task, self.actor, self.critic, self.overrides)
+        return (self.domain, self.task, self.preset, self.overrides)
 
     @property
     def name(self) -> str:
         """The run folder's name: the settings spelled out, or if that would be longer than
         `MAX_NAME`, a digest of them (the folder's config.json has them all)."""
         settings = "".join(f"-{key}={value}" for key, value in self.overrides)
-        name = f"{self.domain}-{self.task}-{self.actor}-{self.critic}{settings}-seed{self.seed}"
+        name = f"{self.domain}-{self.task}-{self.preset}{settings}-seed{self.seed}"
         if len(name) <= MAX_NAME:
             return name
         digest = hashlib.sha256(settings.encode()).hexdigest()[:12]
-        return (f"{self.domain}-{self.task}-{self.actor}-{self.critic}-{len(self.overrides)}"
+        return (f"{self.domain}-{self.task}-{self.preset}-{len(self.overrides)}"
                 f"-settings-{digest}-seed{self.seed}")
 
     def config(self) -> config_lib.AgentConfig:
         """The resolved config of this run."""
-        base = config_lib.default_config(self.domain, self.task, self.actor, self.critic)
+        base = presets_lib.preset(self.domain, self.task, self.preset)
         return config_lib.with_overrides(base, dict(self.overrides))
 
 
-def make_jobs(tasks: Iterable[tuple[str, str]], actors: Iterable[str], critics: Iterable[str],
-              seeds: Iterable[int], episodes: int, fixed: dict[str, str] | None = None,
+def make_jobs(tasks: Iterable[tuple[str, str]], presets: Iterable[str], seeds: Iterable[int],
+              episodes: int, fixed: dict[str, str] | None = None,
               grid: dict[str, list[str]] | None = None) -> list[Job]:
-    """Every combination (critic "default": each task's own), each config checked now, so that
-    bad input stops before any run; a combination named twice runs once."""
+    """Every combination, each config checked now, so that bad input stops before any run;
+    a combination named twice runs once."""
     fixed, grid = dict(fixed or {}), dict(grid or {})
     overlap = set(fixed) & set(grid)
     if overlap:
         raise ValueError(f"{', '.join(sorted(overlap))} given both in --set and in --grid")
     points = [tuple(zip(grid, values)) for values in itertools.product(*grid.values())]
-    jobs = [Job(domain, task, actor,
-                config_lib.default_critic(domain, task) if critic == "default" else critic,
-                seed, episodes, tuple(sorted(fixed.items())) + point)
-            for (domain, task), actor, critic, point, seed in itertools.product(
-                tasks, actors, critics, points, seeds)]
+    jobs = [Job(domain, task, name, seed, episodes, tuple(sorted(fixed.items())) + point)
+            for (domain, task), name, point, seed in itertools.product(
+                tasks, presets, points, seeds)]
     jobs = list(dict.fromkeys(jobs))
     if not jobs:
-        raise ValueError("nothing to run: no tasks, actors, critics or seeds")
+        raise ValueError("nothing to run: no tasks, presets or seeds")
     for job in jobs:
-        job.config()  # raises ValueError naming a bad key or value
+        job.config()  # raises ValueError naming a bad preset, key or value
     return jobs
 
 
@@ -121,7 +119,8 @@ def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
                 run.resume(folder, job.episodes, media=False)
             return folder
     run.prepare_run_folder(folder, overwrite=True)
-    run.train(config, job.seed, job.episodes, folder, media=False)
+    run.train(config, job.seed, job.episodes, folder, media=False, preset=job.preset,
+              overrides=dict(job.overrides))
     return folder
 
 
@@ -135,8 +134,8 @@ def _check_folder(job: Job, folder: pathlib.Path) -> None:
 
 
 def _saved_config(saved: dict) -> dict | None:
-    """A run folder's config with the options added since it was written filled in at the
-    behaviour from before them (`AgentConfig.from_dict`); None if it cannot be read."""
+    """A run folder's config, as `AgentConfig.to_dict` writes it; None if it cannot be read
+    (another version's, say)."""
     try:
         return config_lib.AgentConfig.from_dict(saved["config"]).to_dict()
     except (KeyError, TypeError, ValueError):
@@ -301,8 +300,8 @@ def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     finals = [runs[job.name][-1] for job in jobs]
     unsolved = first.episodes + 1  # what an unsolved run counts in the sum
     return {
-        "domain": first.domain, "task": first.task, "actor": first.actor,
-        "critic": first.critic, "overrides": dict(first.overrides),
+        "domain": first.domain, "task": first.task, "preset": first.preset,
+        "actor": first.config().actor, "overrides": dict(first.overrides),
         "seeds": [job.seed for job in jobs], "episodes": first.episodes,
         "episodes_to_success": solved,
         "median": _episodes(order_statistic(filled, 0.5)),
@@ -314,7 +313,7 @@ def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
         "mean_last_success": float(np.mean([last_success(runs[job.name]) for job in jobs])),
         "median_final_return": float(np.median([r["eval_mean_return"] for r in finals])),
         "mean_wall_time": float(np.mean([r["wall_time"] for r in finals])),
-        "paper": PAPER_EPISODES.get((first.domain, first.task, first.actor)),
+        "paper": PAPER_EPISODES.get((first.domain, first.task, first.config().actor)),
     }
 
 
@@ -361,15 +360,15 @@ def format_episodes(value: float | None) -> str:
 
 def results_table(groups: list[dict]) -> str:
     """The Markdown table of episodes-to-success per group, the paper's numbers beside."""
-    lines = ["| task | actor | critic | settings | episodes to success: median (IQR), sum | "
+    lines = ["| task | preset | settings | episodes to success: median (IQR), sum | "
              "solved within budget | median final success | mean success, last "
              f"{LAST_EPISODES} episodes | paper |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|"]
     for g in groups:
         settings = ", ".join(f"{k}={v}" for k, v in g["overrides"].items()) or "-"
         median, q1, q3 = (format_episodes(g[key]) for key in ("median", "q1", "q3"))
         lines.append(
-            f"| {g['domain']} {g['task']} | {g['actor']} | {g['critic']} | {settings} | "
+            f"| {g['domain']} {g['task']} | {g['preset']} | {settings} | "
             f"{median} ({q1}-{q3}), {g['episodes_sum']} | "
             f"{g['solved']} / {len(g['seeds'])} (budget {g['episodes']}) | "
             f"{g['median_final_success']:.2f} | {g['mean_last_success']:.2f} | "
@@ -387,8 +386,7 @@ def write_curves(jobs: list[Job], runs: dict[str, list[dict]], out: pathlib.Path
         curves = {}
         for group in groups_of([job for job in jobs if (job.domain, job.task) == (domain, task)]):
             first = group[0]
-            label = ", ".join([first.actor, first.critic] + [f"{k}={v}"
-                                                             for k, v in first.overrides])
+            label = ", ".join([first.preset] + [f"{k}={v}" for k, v in first.overrides])
             curves[label] = [runs[job.name] for job in group]
         written.append(plots.seed_curves(curves, out / f"curves-{domain}-{task}.png",
                                          title=f"{domain}.{task}: median and IQR over seeds"))
@@ -408,7 +406,7 @@ def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathl
         env, trajectory = run.policy_trajectory(loaded.agent, domain, task)
         figure = {"pendulum": "fig1", "acrobot": "fig3"}.get(domain, domain)
         plot = {"pendulum": "timeseries", "acrobot": "fig4"}.get(domain, "timeseries")
-        title = (f"{domain}.{task}, {job.actor} actor, seed {job.seed} (median), after "
+        title = (f"{domain}.{task}, preset {job.preset}, seed {job.seed} (median), after "
                  f"{len(runs[job.name])} episodes, return {trajectory.episode_return:.1f}")
         figures[job.name] = media.write_media(
             env, trajectory, domain, title, video=videos / f"{domain}-{task}.mp4",

@@ -23,7 +23,6 @@ import suite
 from emrl import evaluation, npzfile
 from emrl.agent import Agent, Episode
 from emrl.config import AgentConfig
-from emrl.critic import fallen
 from suite import rollout
 
 PROGRESS_FIELDS = (
@@ -64,6 +63,7 @@ def run_episode(env, agent: Agent, rng: np.random.Generator, restart: bool = Fal
     (`env.reset()`), or with `restart` a fresh start of the task's distribution put in place
     within the running episode, whose clock runs on (`restarts`)."""
     cfg = agent.config
+    fallen = suite.fall_rule(cfg.domain)  # the task's fall rule, at cfg.fall_angle
     episode = Episode()
     if restart:
         with env.physics.reset_context():
@@ -83,7 +83,7 @@ def run_episode(env, agent: Agent, rng: np.random.Generator, restart: bool = Fal
             discount *= cfg.gamma
             episode.step_rewards.append(time_step.reward)
             episode.step_states.append(observation_vector(time_step.observation))
-            episode.terminal = fallen(episode.step_states[-1], cfg)
+            episode.terminal = fallen(episode.step_states[-1], cfg.fall_angle)
             if time_step.last() or episode.terminal:
                 break
         next_state = observation_vector(time_step.observation)
@@ -170,8 +170,12 @@ def training_start(config: AgentConfig, seed: int):
 
 @threadpool_limits.wrap(limits=1)
 def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | None = None,
-          progress=None, media: bool = True, resume: bool = False) -> list[dict]:
+          progress=None, media: bool = True, resume: bool = False,
+          preset: str | None = None, overrides: dict | None = None) -> list[dict]:
     """Trains to `episodes`; writes the run folder `out` if given; returns the progress rows.
+
+    `preset` and `overrides` (the `--set` values) are recorded in config.json beside every
+    resolved value of `config`.
 
     `progress(row)` is called after each episode (the command line's progress bar). With
     `resume`, the learner's full state is read back from `out` and training goes on from the
@@ -188,8 +192,8 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
     elif out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(
-            {"config": config.to_dict(), "seed": seed, "episodes": episodes,
-             "versions": package_versions()}, indent=2))
+            {"preset": preset, "overrides": dict(overrides or {}), "config": config.to_dict(),
+             "seed": seed, "episodes": episodes, "versions": package_versions()}, indent=2))
     start = time.perf_counter() - (rows[-1]["wall_time"] if rows else 0.0)
     for number in range(len(rows) + 1, episodes + 1):
         episodes = run_learning_episode(env, agent, rng)
@@ -200,7 +204,7 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
                "solved": int(result.solved), "success_fraction": result.success_fraction,
                "hanging_success": int(result.hanging_success),
                "hanging_return": result.hanging_return, "swingup_time": result.swingup_time,
-               "eval_mean_return": result.mean_return, "critic_units": agent.critic.n_units,
+               "eval_mean_return": result.mean_return, "critic_units": agent.critic_units,
                "actor_units": agent.actor.net.n_units, **diagnostics,
                "wall_time": time.perf_counter() - start}
         check_finite(agent, number)

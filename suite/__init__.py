@@ -16,6 +16,7 @@ _DOMAINS = {
     "pendulum": {"swingup": pendulum.swingup},
     "acrobot": {"balance": acrobot.balance},
 }
+_FALL_RULES = {"pendulum": pendulum.fallen, "acrobot": acrobot.fallen}
 ALL_TASKS = tuple((domain, task) for domain, tasks in _DOMAINS.items() for task in tasks)
 
 
@@ -42,3 +43,8 @@ def load(domain_name: str, task_name: str, task_kwargs: dict | None = None,
                          f"valid tasks: {', '.join(tasks)}")
     task_kwargs = dict(task_kwargs or {})
     return tasks[task_name](environment_kwargs=environment_kwargs, **task_kwargs)
+
+
+def fall_rule(domain_name: str):
+    """The domain's `fallen(observations, limit)`: an angle beyond +-limit rad (0: never)."""
+    return _FALL_RULES[domain_name]

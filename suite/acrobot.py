@@ -18,6 +18,11 @@ _INITIAL_ANGLE = 0.05
 _JOINTS = ("shoulder", "elbow")
 
 
+def fallen(observations, limit: float):
+    """Whether the observation vectors (angles first) have an angle beyond +-`limit` rad."""
+    return common.angles_beyond(observations, 2, limit)
+
+
 def get_model() -> str:
     """Returns the acrobot's MJCF text."""
     return common.read_model("acrobot.xml")

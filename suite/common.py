@@ -26,6 +26,15 @@ def wrap_scalar(angle: float) -> float:
     return (float(angle) + math.pi) % (2 * math.pi) - math.pi
 
 
+def angles_beyond(states, angles: int, limit: float):
+    """Whether one of the first `angles` entries of an observation vector (S,) or of each row
+    of (T, S) is beyond +-`limit` rad (never when `limit` is 0): a bool, or a (T,) array."""
+    if limit <= 0:
+        return False if np.ndim(states) == 1 else np.zeros(len(states), bool)
+    beyond = (np.abs(np.atleast_2d(states)[:, :angles]) > limit).any(axis=1)
+    return beyond if np.ndim(states) > 1 else bool(beyond[0])
+
+
 def joint_addresses(physics, joints) -> tuple[np.ndarray, np.ndarray]:
     """qpos and qvel addresses of hinge `joints`: looked up once, since named indexing costs
     about 10 us a call, several times a control step."""

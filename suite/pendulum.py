@@ -27,6 +27,11 @@ _UNIFORM_VELOCITY = 2.0
 INITS = ("upright", "bottom", "uniform", "mixed")
 
 
+def fallen(observations, limit: float):
+    """Whether the observation vectors (angles first) have an angle beyond +-`limit` rad."""
+    return common.angles_beyond(observations, 1, limit)
+
+
 def get_model() -> str:
     """Returns the pendulum's MJCF text."""
     return common.read_model("pendulum.xml")

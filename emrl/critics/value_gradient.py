@@ -3,24 +3,17 @@
 Both parts are least squares on the critic's buffer of decision transitions (x, u, R,
 gamma^k, x'), refitted after every episode:
 - an affine model of the held action, x' affine and R quadratic in (x, u), from the
-  transitions whose angles are all within `value_gradient_angle` rad;
-- a field dV/dx linear in x, learned by dual heuristic programming (DHP; Werbos 1992,
-  "Approximate dynamic programming for real-time control and neural modeling"):
-  `value_gradient_rounds` rounds of value iteration on dV/dx at the buffer's states within
+  transitions whose angles are all within `MODEL_ANGLE` rad;
+- a field dV/dx linear in x, learned by dual heuristic programming (DHP; Werbos 1992):
+  `DHP_ROUNDS` rounds of value iteration on dV/dx at the buffer's states within
   `value_gradient_near` (scaled) of the upright, toward dR/dx + gamma^k (dx'/dx)' dV/dx(x')
   with u the soft-max (14) target mean of the current Q; dV/dx = 0 past a fall (terminal).
-  Where no action holds the model's closed loop the rounds diverge; with
-  `value_gradient_growth` (the acrobot's default 2) such a fit is discarded for the last one,
-  and with `value_gradient_bound` (the acrobot's default 1e6) one whose field ends huge;
-  with `value_gradient_stable`, one whose soft-max policy, fitted affine at those states,
-  leaves the model's linear closed loop unstable (spectral radius >= 1).
-Q's differences along u are the field's integral along the model's line of outcomes, which is
-all the soft-max sees.
-
-Why: on the acrobot no NGnet critic's Q gave the actor a target it could balance with, while
-a linear dV/dx fitted to the LQR's value gradients did (docs/findings.md, "Values or their
-gradients"). A symmetric field (a quadratic V) solved fewer acrobot tuning seeds (20-27: 6 / 8,
-median 13.5, against 7 / 8, median 11.5; docs/findings.md).
+A fit is discarded for the last one where the rounds diverge (their largest coefficient grows
+more than `GROWTH` times over `GROWTH_ROUNDS` rounds), where it ends above `BOUND`, or where its
+own soft-max policy, fitted affine at those states, leaves the model's linear closed loop
+unstable. Q's differences along u are the field's integral along the model's line of
+outcomes, which is all the soft-max sees. Why and how it was measured:
+docs/decisions/value-gradient-critic.md.
 """
 
 from __future__ import annotations
@@ -28,10 +21,15 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critic import Critic, Policy, joined_steps, fallen, quadrature_grid, softmax_policy
+from emrl.critics import quadrature_grid, softmax_policy
+from emrl.critics.common import NetInputs, TransitionBuffer, joined_steps
 
-
-_GROWTH_ROUNDS = 10  # `value_gradient_growth` compares the last rounds of DHP in windows this long
+MODEL_ANGLE = 0.25  # rad: the affine model's transitions have every angle within this
+DHP_ROUNDS = 100  # value-iteration rounds of each fit
+GROWTH_ROUNDS = 10  # divergence compares the largest coefficient over windows this long
+GROWTH = 2.0  # a fit whose last window's largest coefficient is more than this times the one
+# before it is diverging
+BOUND = 1e6  # a fit whose largest coefficient ends above this is discarded
 
 
 class Quadratic:
@@ -75,26 +73,26 @@ class LinearField:
     fallen states (V is flat past a fall: terminal); not constrained to be a gradient (C's
     linear part need not be symmetric), so V is read along paths (`along_line`)."""
 
-    def __init__(self, config: AgentConfig, coefficients: np.ndarray):
-        self.config = config
-        self.scale = np.asarray(config.state_scale, dtype=float)
+    def __init__(self, inputs: NetInputs, coefficients: np.ndarray):
+        self.inputs = inputs
+        self.scale = inputs.state_scale
         self.coefficients = np.asarray(coefficients, dtype=float)  # (S + 1, S)
 
     def __call__(self, states: np.ndarray) -> np.ndarray:
         """dV/dx at states (N, S) -> (N, S)."""
         states = np.atleast_2d(states)
         field = self.coefficients[0] + (states / self.scale) @ self.coefficients[1:]
-        return np.where(fallen(states, self.config)[:, None], 0.0, field)
+        return np.where(self.inputs.fallen(states)[:, None], 0.0, field)
 
     @classmethod
-    def fit(cls, config: AgentConfig, states: np.ndarray, gradients: np.ndarray) -> LinearField:
+    def fit(cls, inputs: NetInputs, states: np.ndarray, gradients: np.ndarray) -> LinearField:
         """Least squares of the field on `gradients` (N, S) at `states`."""
-        return cls(config, np.linalg.pinv(cls.design(states, config)) @ gradients)
+        return cls(inputs, np.linalg.pinv(cls.design(states, inputs.state_scale)) @ gradients)
 
     @staticmethod
-    def design(states: np.ndarray, config: AgentConfig) -> np.ndarray:
+    def design(states: np.ndarray, scale: np.ndarray) -> np.ndarray:
         """The least-squares design [1, w] at states, (N, S + 1)."""
-        w = np.atleast_2d(states) / np.asarray(config.state_scale, dtype=float)
+        w = np.atleast_2d(states) / scale
         return np.concatenate([np.ones((w.shape[0], 1)), w], axis=1)
 
     def along_line(self, start: np.ndarray, direction: np.ndarray,
@@ -108,7 +106,7 @@ class LinearField:
         slope_0 = ((self.coefficients[0] + w_start @ linear) * direction).sum(axis=1)
         slope_1 = ((w_direction @ linear) * direction).sum(axis=1)
         low, high = np.full(start.shape[0], -np.inf), np.full(start.shape[0], np.inf)
-        limit = self.config.fall_angle
+        limit = self.inputs.fall_angle
         if limit > 0:
             angles = self.scale.size // 2
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -168,7 +166,7 @@ class AffineModel:
         return self.reward.gradient(inputs)[:, :states.shape[1]]
 
 
-class ValueGradientCritic(Critic):
+class ValueGradientCritic:
     """Q(x, u) from an affine model and a DHP-learned linear dV/dx (module docstring), no
     NGnets; it learns between episodes only. Q = 0 until the buffer has
     `value_gradient_min_states` states near the upright."""
@@ -177,12 +175,12 @@ class ValueGradientCritic(Critic):
 
     def __init__(self, config: AgentConfig, torque_limit: float):
         """An unfitted critic (Q = 0) with an empty buffer."""
-        super().__init__(config, torque_limit)
+        self.config = config
+        self.inputs = NetInputs(config, torque_limit)
+        self.state_scale, self.torque_limit = self.inputs.state_scale, float(torque_limit)
+        self.buffer = TransitionBuffer(len(config.state_scale), config.buffer_size)
         self.model: AffineModel | None = None
         self.field: LinearField | None = None
-
-    def _networks(self) -> tuple[None, None, None]:
-        return None, None, None
 
     @property
     def ready(self) -> bool:
@@ -208,26 +206,24 @@ class ValueGradientCritic(Critic):
         return rewards + self.config.gamma ** self.config.hold * (
             _rise(self.model, self.field, start, actions) + self.value(start))
 
-    def step(self, state, action, reward: float, discount: float, next_state,
-             omega: Policy) -> None:
+    def step(self, state, action, reward: float, discount: float, next_state, omega) -> None:
         """No on-line learning (the config requires online_critic=false)."""
         raise ValueError("the value-gradient critic learns between episodes only")
 
-    def replay(self, episodes: list[dict[str, np.ndarray]], omega: Policy,
+    def replay(self, episodes: list[dict[str, np.ndarray]], omega,
                rng: np.random.Generator) -> None:
         """Between episodes: the episode's transitions join the buffer, then `fit`."""
-        self._extend_buffer(joined_steps(episodes, self.config))
+        self.buffer.extend(joined_steps(episodes, self.config))
         self.fit()
 
     def fit(self) -> None:
         """Refits the model and the field on the buffer's transitions (x, u, R, gamma^k, x');
         keeps the last fit while too few states are near the upright."""
-        cfg = self.config
         near = self.near_states()
-        if near.shape[0] < cfg.value_gradient_min_states:
+        if near.shape[0] < self.config.value_gradient_min_states:
             return
-        model = AffineModel.fit(self.buffer, self.state_scale, self.torque_limit,
-                                cfg.value_gradient_angle)
+        model = AffineModel.fit(self.buffer.data, self.state_scale, self.torque_limit,
+                                MODEL_ANGLE)
         if model is None:
             return
         field = self._dual_heuristic(model, near)
@@ -236,20 +232,19 @@ class ValueGradientCritic(Critic):
 
     def near_states(self) -> np.ndarray:
         """The buffer's states within `value_gradient_near` of the upright: DHP's states."""
-        return near_upright(self.buffer[:, :self.state_scale.size], self.state_scale,
+        return near_upright(self.buffer.data[:, :self.state_scale.size], self.state_scale,
                             self.config.value_gradient_near)
 
     def _dual_heuristic(self, model: AffineModel, states: np.ndarray) -> LinearField | None:
-        """`value_gradient_rounds` rounds of DHP value iteration at `states`, from dV/dx = 0;
-        None if they diverge by `value_gradient_growth` (> 0) or end above
-        `value_gradient_bound` (> 0)."""
+        """`DHP_ROUNDS` rounds of DHP value iteration at `states`, from dV/dx = 0; None if
+        they diverge, end above `BOUND` or leave the model's closed loop unstable."""
         cfg = self.config
         discount = cfg.gamma ** cfg.hold
         grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
         grid_actions = np.tile(grid, states.shape[0])  # the model's, fixed: outcomes once
         rewards, start = _rewards_and_starts(model, np.repeat(states, grid.size, axis=0),
                                              grid_actions)
-        solve = np.linalg.pinv(LinearField.design(states, cfg))
+        solve = np.linalg.pinv(LinearField.design(states, self.state_scale))
 
         def target_actions(field: LinearField) -> np.ndarray:
             """u of (14), held: the soft-max mean of Q on the grid at `states`."""
@@ -258,30 +253,33 @@ class ValueGradientCritic(Critic):
                 -1, grid.size)
             return softmax_policy(q, cfg.temperature) @ grid
 
-        field = LinearField(cfg, np.zeros((states.shape[1] + 1, states.shape[1])))
-        sizes = np.empty(cfg.value_gradient_rounds)  # the field's largest coefficient
-        for round_ in range(cfg.value_gradient_rounds):
+        field = LinearField(self.inputs, np.zeros((states.shape[1] + 1, states.shape[1])))
+        sizes = np.empty(DHP_ROUNDS)  # the field's largest coefficient
+        for round_ in range(DHP_ROUNDS):
             actions = target_actions(field)
             _, after = model.outcome(states, actions)
-            field = LinearField(cfg, solve @ (model.reward_slope(states, actions)  # DHP
-                                              + discount * field(after) @ model.state_slope.T))
+            field = LinearField(self.inputs, solve @ (  # DHP
+                model.reward_slope(states, actions)
+                + discount * field(after) @ model.state_slope.T))
             sizes[round_] = np.abs(field.coefficients).max()
-        window = _GROWTH_ROUNDS
-        if cfg.value_gradient_growth > 0 and not (
-                np.isfinite(field.coefficients).all() and sizes[-window:].max()
-                <= cfg.value_gradient_growth * sizes[-2 * window:-window].max()):
+        window = GROWTH_ROUNDS
+        if not (np.isfinite(field.coefficients).all() and sizes[-window:].max()
+                <= GROWTH * sizes[-2 * window:-window].max()):
             return None  # diverging: no action holds the model's closed loop under discount
-        if cfg.value_gradient_bound > 0 and not sizes[-1] <= cfg.value_gradient_bound:
+        if not sizes[-1] <= BOUND:
             return None  # huge, though perhaps not growing (or not finite)
-        if cfg.value_gradient_stable and not closed_loop_radius(
-                model, states, target_actions(field)) < 1.0:
+        if not closed_loop_radius(model, states, target_actions(field)) < 1.0:
             return None  # its own policy does not hold the model's closed loop
         return field
 
     # ----------------------------------------------------------------- files
+    def nets(self) -> dict:
+        """No NGnets."""
+        return {}
+
     def state_arrays(self) -> dict[str, np.ndarray]:
-        """The buffers and, once fitted, the coefficients ("critic_value_gradient/...")."""
-        arrays = super().state_arrays()
+        """The buffer and, once fitted, the coefficients ("critic_value_gradient/...")."""
+        arrays = {"critic_buffer": self.buffer.data}
         if self.ready:
             parts = {"change": self.model.change, "reward_constant": self.model.reward.constant,
                      "reward_linear": self.model.reward.linear,
@@ -293,7 +291,7 @@ class ValueGradientCritic(Critic):
 
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
         """Inverse of `state_arrays`."""
-        super().load_state_arrays(arrays)
+        self.buffer.data = np.array(arrays["critic_buffer"], dtype=float)
         prefix = "critic_value_gradient/"
         if prefix + "field" not in arrays:
             return
@@ -303,7 +301,7 @@ class ValueGradientCritic(Critic):
         reward = Quadratic(scale, part["reward_constant"], part["reward_linear"],
                            part["reward_hessian"])
         self.model = AffineModel(part["change"], reward)
-        self.field = LinearField(self.config, part["field"])
+        self.field = LinearField(self.inputs, part["field"])
 
 
 def near_upright(states: np.ndarray, scale: np.ndarray, radius: float) -> np.ndarray:

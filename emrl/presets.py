@@ -1,0 +1,107 @@
+"""Named, complete configurations: every value of each preset of each task, in one table.
+
+- `emrl`: this project's learner, the soft-max actor (14) with the measured critic.
+- `previous`: the paper's previous method, the Q-gradient actor, with the same critic.
+- `faithful`: the paper's critic (13) on-line at every step with the paper's actor fit
+  (20b), (22); it keeps this project's nets, grid and discount caps (docs/presets.md).
+
+A row is one value, a column one preset; `preset(domain, task, name)` reads a column.
+"""
+
+from __future__ import annotations
+
+from emrl.config import AgentConfig, NetConfig, NETS
+
+COLUMNS = (("pendulum", "swingup", "emrl"), ("pendulum", "swingup", "previous"),
+           ("pendulum", "swingup", "faithful"), ("acrobot", "balance", "emrl"),
+           ("acrobot", "balance", "previous"), ("acrobot", "balance", "faithful"))
+DEFAULT_PRESET = "emrl"
+
+PI = 3.1416
+# ------------------------------ pendulum swingup ------------  ---------- acrobot balance ----
+#                         emrl        previous    faithful      emrl        previous    faithful
+TABLE = {
+    "actor": ("softmax", "gradient", "softmax", "softmax", "gradient", "softmax"),
+    "critic": ("v_model", "v_model", "q", "value_gradient", "value_gradient", "q"),
+    "train_init": ("mixed", "mixed", "default", "default", "default", "default"),
+    "gamma": (0.99, 0.99, 0.99, 0.99, 0.99, 0.99),
+    "temperature": (0.15, 0.15, 0.15, 0.5, 0.5, 0.5),
+    "hold": (10, 10, 1, 10, 10, 1),
+    "trace_lambda": (0.95, 0.95, 0.0, 0.95, 0.95, 0.0),
+    "replay_sweeps": (3, 3, 0, 0, 0, 0),
+    "value_replay": (3, 3, 0, 0, 0, 0),
+    "online_critic": (False, True, True, False, False, True),
+    "replay_batch": (200, 20, 1, 20, 20, 1),
+    "buffer_size": (2000, 2000, 2000, 2000, 2000, 2000),
+    "model_sweeps": (3, 3, 3, 3, 3, 3),
+    "model_samples": (6000, 6000, 6000, 6000, 6000, 6000),
+    "model_batch": (500, 20, 20, 20, 20, 20),
+    "model_action_width": (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),
+    "actor_fit": ("quadrature", "quadrature", "importance", "quadrature", "quadrature",
+                  "importance"),
+    "quadrature_points": (9, 9, 9, 41, 41, 9),
+    "actor_replay": (2000, 2000, 0, 2000, 2000, 0),
+    "actor_states": (250, 0, 0, 0, 0, 0),
+    "max_log_weight": (5.0, 5.0, 5.0, 5.0, 5.0, 5.0),
+    "actor_update": ("batch", "batch", "online", "batch", "batch", "online"),
+    "actor_iterations": (3, 3, 3, 10, 10, 3),
+    "actor_anchor": (2.0, 2.0, 2.0, 0.0, 0.0, 2.0),
+    "actor_memory": (0.8, 0.8, 0.8, 0.0, 0.0, 0.8),
+    "actor_batch": (20, 20, 1, 20, 20, 1),
+    "initial_exploration": (2.5, 2.5, 2.5, 3.0, 3.0, 3.0),
+    "actor_grid": (13, 13, 13, 0, 0, 0),
+    "gradient_step": (32.0, 32.0, 32.0, 4.0, 4.0, 4.0),
+    "gradient_noise": (3.0, 3.0, 3.0, 4.0, 4.0, 4.0),
+    "state_scale": ((PI, 8.0), (PI, 8.0), (PI, 8.0), (0.3, 0.6, 2.0, 4.0),
+                    (0.3, 0.6, 2.0, 4.0), (0.3, 0.6, 2.0, 4.0)),
+    "periodic_inputs": (True, True, False, False, False, False),
+    "fall_angle": (0.0, 0.0, 0.0, 0.5, 0.5, 0.0),
+    "restarts": (False, False, False, True, True, False),
+    "late_ridge": (1e-3, 0.0, 0.0, 0.0, 0.0, 0.0),
+    "late_ridge_episode": (15, 15, 15, 15, 15, 15),
+    "value_gradient_near": (0.1, 0.1, 0.1, 0.1, 0.1, 0.1),
+    "value_gradient_min_states": (50, 50, 50, 50, 50, 50),
+    "produce_distance": (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),
+    "delete_count": (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    "max_units": (300, 300, 300, 300, 300, 300),
+    "discount_a": (0.999, 0.999, 0.999, 0.999, 0.999, 0.999),
+    "critic_net.init_width": (0.25, 0.25, 0.25, 0.25, 0.25, 0.25),
+    "critic_net.init_variance": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    "critic_net.prior_samples": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    "critic_net.max_discount": (0.99, 0.99, 0.99, 0.99, 0.99, 0.99),
+    "critic_net.ridge": (1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2),
+    "critic_net.min_variance": (1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4),
+    "model_net.init_width": (0.25, 0.25, 0.25, 0.25, 0.25, 0.25),
+    "model_net.init_variance": (0.01, 0.01, 0.01, 0.01, 0.01, 0.01),
+    "model_net.prior_samples": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    "model_net.max_discount": (0.999, 0.999, 0.999, 0.999, 0.999, 0.999),
+    "model_net.ridge": (1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3),
+    "model_net.min_variance": (1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6),
+    "actor_net.init_width": (0.08, 0.08, 0.08, 0.08, 0.08, 0.08),
+    "actor_net.init_variance": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    "actor_net.prior_samples": (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),
+    "actor_net.max_discount": (0.998, 0.998, 0.998, 0.998, 0.998, 0.998),
+    "actor_net.ridge": (1e-2, 1e-2, 1e-2, 1e-6, 1e-6, 1e-2),
+    "actor_net.min_variance": (1.0, 1e-3, 1e-3, 16.0, 1e-3, 1e-3),
+}
+
+
+def names(domain: str, task: str) -> list[str]:
+    """The presets of a task, the default first."""
+    return [name for d, t, name in COLUMNS if (d, t) == (domain, task)]
+
+
+def preset(domain: str, task: str, name: str = DEFAULT_PRESET) -> AgentConfig:
+    """The config of preset `name` for a task; an unknown task or name raises ValueError."""
+    if (domain, task, name) not in COLUMNS:
+        tasks = sorted({f"{d} {t}" for d, t, _ in COLUMNS})
+        if f"{domain} {task}" not in tasks:
+            raise ValueError(f"no presets for {domain} {task}; valid: {', '.join(tasks)}")
+        raise ValueError(f"unknown preset {name!r} for {domain} {task}; valid: "
+                         f"{', '.join(names(domain, task))}")
+    column = COLUMNS.index((domain, task, name))
+    values = {key: row[column] for key, row in TABLE.items() if "." not in key}
+    for net in NETS:
+        values[net] = NetConfig(**{key.split(".")[1]: row[column] for key, row in TABLE.items()
+                                   if key.startswith(net + ".")})
+    return AgentConfig(domain=domain, task=task, **values)

@@ -1,0 +1,82 @@
+"""The presets are the configurations that the learner ran with before they existed.
+
+`tests/data/default_configs.json` holds what `default_config` gave each shipped combination
+(task, actor, critic) before the presets replaced it; every preset value must equal the value
+it replaced, and every value that became a constant must have had that constant's value.
+"""
+
+import json
+import pathlib
+
+import pytest
+
+from emrl import presets
+from emrl.config import NETS, settable_keys, with_overrides
+from emrl.critics import value_gradient
+from emrl.ngnet import NGnetConfig
+
+OLD = json.loads((pathlib.Path(__file__).parent / "data" / "default_configs.json").read_text())
+RENAMED = {"buffer_size": "advantage_buffer"}
+SHARED = ("produce_distance", "delete_count", "max_units", "discount_a")
+
+
+def _old_kind(old: dict) -> str:
+    if old["value_gradient"]:
+        return "value_gradient"
+    if not old["advantage_critic"]:
+        return "q"
+    return "v_model" if old["advantage_model"] else "v_advantage"
+
+
+@pytest.mark.parametrize("column", presets.COLUMNS, ids="/".join)
+def test_each_preset_is_the_default_config_it_replaced(column):
+    old = OLD["/".join(column)]
+    new = presets.preset(*column).to_dict()
+    assert new.pop("critic") == _old_kind(old)
+    for name in NETS:
+        for field, value in new.pop(name).items():
+            assert value == old[name][field], (name, field)
+        for field in SHARED:
+            assert old[name][field] == new[field], (name, field)
+        library = NGnetConfig()
+        assert (old[name]["initial_eta"], old[name]["discount_b"], old[name]["ridge_floor"],
+                old[name]["ridge_scale"]) == (library.initial_eta, library.discount_b,
+                                              library.ridge_floor, "trace")
+    for field, value in new.items():
+        if field not in SHARED:
+            assert value == old[RENAMED.get(field, field)], field
+    # the settings that became constants held those constants' values
+    assert old["actor_sweeps"] == 1 and old["model_depth"] == 1 and not old["mirror"]
+    assert old["actor_states_weighted"] == (old["actor_states"] > 0)
+    assert old["value_replay_lambda"] == 0 and old["value_target"] == "behaviour"
+    assert old["model_iterations"] == 0 and not old["model_step"]
+    if old["value_gradient"]:
+        assert (old["value_gradient_rounds"], old["value_gradient_growth"],
+                old["value_gradient_bound"], old["value_gradient_stable"],
+                old["value_gradient_angle"]) == (
+            value_gradient.DHP_ROUNDS, value_gradient.GROWTH, value_gradient.BOUND, True,
+            value_gradient.MODEL_ANGLE)
+
+
+def test_every_preset_names_every_value_and_the_table_is_rectangular():
+    assert all(len(row) == len(presets.COLUMNS) for row in presets.TABLE.values())
+    assert sorted(presets.TABLE) == sorted(settable_keys())
+    assert len(settable_keys()) <= 60
+
+
+def test_an_unknown_preset_or_task_is_one_line_naming_the_valid_ones():
+    with pytest.raises(ValueError, match="unknown preset 'nope' for pendulum swingup; valid: "
+                                         "emrl, previous, faithful"):
+        presets.preset("pendulum", "swingup", "nope")
+    with pytest.raises(ValueError, match="no presets for cartpole swingup"):
+        presets.preset("cartpole", "swingup")
+
+
+def test_set_overrides_one_value_and_rejects_unknown_keys():
+    config = with_overrides(presets.preset("pendulum", "swingup"),
+                            {"temperature": "0.3", "actor_net.ridge": "0.5"})
+    assert config.temperature == 0.3 and config.actor_net.ridge == 0.5
+    assert config.gamma == presets.preset("pendulum", "swingup").gamma
+    for key in ("mirror", "critic_net.ridge_scale", "domain"):
+        with pytest.raises(ValueError, match=f"unknown config key '{key}'"):
+            with_overrides(config, {key: "1"})
