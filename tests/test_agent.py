@@ -9,8 +9,10 @@ import suite
 from emrl import agent as agent_module
 from emrl import run
 from emrl.actor import GradientActor, SoftmaxActor
-from emrl.config import AgentConfig, default_config, with_overrides
-from emrl.critic import Critic, lambda_returns
+from emrl.config import with_overrides
+from emrl.presets import preset
+from emrl.critics import action_gradient, make_critic
+from emrl.critics.common import lambda_returns
 from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 from suite import rollout
@@ -47,21 +49,20 @@ def spy(net, calls):
 
 def plain(config):
     """The config with the Q-form critic on unscaled-angle inputs, as the actor tests need."""
-    return dataclasses.replace(config, advantage_critic=False, advantage_model=False,
-                               periodic_inputs=False)
+    return dataclasses.replace(config, critic="q", periodic_inputs=False)
 
 
 def trained_critic(config, rng):
-    critic = Critic(config, 5.0)
+    critic = make_critic(config, 5.0)
     states = rng.uniform(-1, 1, (300, 2)) * np.array([3.0, 6.0])
     actions = rng.uniform(-5, 5, 300)
-    critic.q_net.partial_fit(critic._inputs(states, actions),
+    critic.q_net.partial_fit(critic.inputs(states, actions),
                              (np.cos(states[:, :1]) + 0.2 * actions[:, None]))
     return critic
 
 
 def test_q_critic_target_is_13():
-    config = default_config("pendulum", "swingup", critic="faithful")
+    config = preset("pendulum", "swingup", "faithful")
     rng = np.random.default_rng(0)
     critic = trained_critic(config, rng)
     omega = lambda states: 0.5 * np.atleast_2d(states)[:, 0]  # noqa: E731
@@ -76,24 +77,23 @@ def test_q_critic_target_is_13():
 
 
 def test_advantage_critic_learns_v_and_the_one_step_advantage():
-    config = with_overrides(default_config("pendulum", "swingup"),
-                            {"advantage_model": "false", "periodic_inputs": "false"})
-    assert config.advantage_critic
-    critic = Critic(config, 5.0)
-    critic.v_net.add_unit([0.0, 0.0], [2.0], width=3.0)
-    critic.q_net.add_unit([0.0, 0.0, 0.0], [0.0], width=3.0)
+    config = with_overrides(preset("pendulum", "swingup"),
+                            {"critic": "v_advantage", "periodic_inputs": "false"})
+    critic = make_critic(config, 5.0)
+    critic.v.net.add_unit([0.0, 0.0], [2.0], width=3.0)
+    critic.a_net.add_unit([0.0, 0.0, 0.0], [0.0], width=3.0)
     state, next_state = np.array([0.1, 0.2]), np.array([0.12, 0.25])
     v_calls, a_calls = [], []
-    spy(critic.v_net, v_calls)
-    spy(critic.q_net, a_calls)
+    spy(critic.v.net, v_calls)
+    spy(critic.a_net, a_calls)
     v_next = critic.value(next_state)[0]
     critic.step(state, -2.0, 0.5, 0.9, next_state, lambda s: np.zeros(len(s)))
     assert v_calls[0][1][0] == pytest.approx(0.5 + 0.9 * v_next)  # V toward (13) with V
     advantage = 0.5 + 0.9 * critic.value(next_state)[0] - critic.value(state)[0]  # after V
     assert a_calls[0][1][0] == pytest.approx(advantage)
     q = critic.q(state[None], [-2.0])[0]
-    assert q == pytest.approx(critic.value(state)[0] + critic.q_net.predict(
-        critic._inputs(state[None], [-2.0]))[0, 0])
+    assert q == pytest.approx(critic.value(state)[0] + critic.a_net.predict(
+        critic.inputs(state[None], [-2.0]))[0, 0])
 
 
 def test_lambda_returns_by_hand():
@@ -138,7 +138,7 @@ def mixture_density(net, x, u):
 
 
 def test_actor_importance_weights_are_20b():
-    config = dataclasses.replace(plain(default_config("pendulum", "swingup")),
+    config = dataclasses.replace(plain(preset("pendulum", "swingup")),
                                  actor_fit="importance", actor_replay=0, max_log_weight=50.0,
                                  actor_grid=0,
                                  temperature=2.0)
@@ -164,7 +164,7 @@ def test_actor_importance_weights_are_20b():
 
 
 def test_quadrature_weights_are_the_normalised_softmax_per_state():
-    config = dataclasses.replace(plain(default_config("pendulum", "swingup")),
+    config = dataclasses.replace(plain(preset("pendulum", "swingup")),
                                  quadrature_points=5, actor_grid=0)
     rng = np.random.default_rng(2)
     critic = trained_critic(config, rng)
@@ -185,7 +185,7 @@ def test_quadrature_weights_are_the_normalised_softmax_per_state():
 
 
 def test_acting_samples_from_the_actor_and_clips():
-    config = dataclasses.replace(plain(default_config("pendulum", "swingup")), actor_grid=0,
+    config = dataclasses.replace(plain(preset("pendulum", "swingup")), actor_grid=0,
                                  initial_exploration=0.5)
     actor = SoftmaxActor(config, 5.0)
     actor.net.add_unit([0.2, 0.0], [1.5], width=0.3, variance=0.09)
@@ -209,7 +209,7 @@ def test_acting_samples_from_the_actor_and_clips():
 
 
 def test_gradient_actors_online_pass_moves_toward_higher_q():
-    config = dataclasses.replace(plain(default_config("pendulum", "swingup", actor="gradient")),
+    config = dataclasses.replace(plain(preset("pendulum", "swingup", "previous")),
                                  actor_grid=0, actor_update="online")
     rng = np.random.default_rng(4)
     critic = trained_critic(config, rng)  # Q rises with u everywhere
@@ -221,7 +221,7 @@ def test_gradient_actors_online_pass_moves_toward_higher_q():
 
 
 def test_gradient_actors_batch_update_fits_its_q_ascent_targets():
-    config = dataclasses.replace(plain(default_config("pendulum", "swingup", actor="gradient")),
+    config = dataclasses.replace(plain(preset("pendulum", "swingup", "previous")),
                                  actor_grid=0, actor_update="batch", actor_iterations=20,
                                  actor_anchor=0.0, actor_memory=0.0)
     rng = np.random.default_rng(4)
@@ -229,102 +229,41 @@ def test_gradient_actors_batch_update_fits_its_q_ascent_targets():
     actor = GradientActor(config, 5.0)
     states = rng.uniform(-1, 1, (200, 2)) * np.array([3.0, 6.0])
     before = actor.deterministic(states)
-    targets = np.clip(before + config.gradient_step * critic.action_gradient(states, before),
+    targets = np.clip(before + config.gradient_step * action_gradient(critic, states, before, 5.0),
                       -5.0, 5.0)
     actor.learn(states, np.zeros(200), np.zeros(200), critic, rng)
     after = actor.deterministic(states)
     assert np.abs(after - targets).mean() < 0.02 * np.abs(targets - before).mean()  # on-line: 0.05
 
 
-def test_gradient_actors_fit_is_the_tasks_and_the_faithful_critic_keeps_the_online_pass():
-    fits = {(domain, task, critic): default_config(domain, task, "gradient", critic).actor_update
-            for domain, task, critic in [("pendulum", "swingup", "default"),
-                                         ("pendulum", "swingup", "faithful"),
-                                         ("acrobot", "balance", "best"),
-                                         ("acrobot", "balance", "default")]}
-    assert fits == {("pendulum", "swingup", "default"): "batch",
-                    ("pendulum", "swingup", "faithful"): "online",
-                    ("acrobot", "balance", "best"): "online",
-                    ("acrobot", "balance", "default"): "batch"}
-    assert default_config("pendulum", "swingup", "gradient").actor_net.min_variance == 1e-3
-
-
-def test_the_acrobots_exploration_floor_is_the_value_gradient_soft_max_actors_alone():
-    floors = {(actor, critic): default_config("acrobot", "balance", actor, critic)
-              .actor_net.min_variance for actor in ("softmax", "gradient")
-              for critic in ("default", "best")}
-    assert floors == {("softmax", "default"): 16.0, ("softmax", "best"): 1.0,
-                      ("gradient", "default"): 1e-3, ("gradient", "best"): 1e-3}
-
-
-def test_the_stability_check_on_dhp_fits_is_the_value_gradient_critics_for_both_actors():
-    checks = {(actor, critic): default_config("acrobot", "balance", actor, critic)
-              .value_gradient_stable for actor in ("softmax", "gradient")
-              for critic in ("default", "best")}
-    assert checks == {("softmax", "default"): True, ("softmax", "best"): False,
-                      ("gradient", "default"): True, ("gradient", "best"): False}
-
-
-def test_the_late_ridge_and_setting_x_are_the_pendulum_soft_max_actors_alone():
-    setting_x = dict(late_ridge=1e-3, model_batch=500, replay_batch=200, online_critic=False,
-                     actor_states=250, actor_states_weighted=True, value_replay=3)
-    plain = AgentConfig()
-    for domain, task in (("pendulum", "swingup"), ("acrobot", "balance")):
-        for actor in ("softmax", "gradient"):
-            for critic in ("default", "faithful"):
-                config = default_config(domain, task, actor, critic)
-                values = {key: getattr(config, key) for key in setting_x}
-                if (domain, actor, critic) == ("pendulum", "softmax", "default"):
-                    assert values == setting_x
-                else:  # the faithful critic's own values, or AgentConfig's
-                    assert values["late_ridge"] == 0.0 and not values["actor_states"]
-                    assert values["model_batch"] == plain.model_batch, (domain, actor, critic)
-                    value_gradient = domain == "acrobot" and critic == "default"
-                    assert values["online_critic"] == (not value_gradient)  # it has no step
-
-
 def test_config_overrides_and_validation():
-    config = default_config("pendulum", "swingup")
+    config = preset("pendulum", "swingup")
     changed = with_overrides(config, {"temperature": "0.3", "critic_net.ridge": "0.05",
-                                      "advantage_critic": "false", "advantage_model": "false"})
+                                      "critic": "q"})
     assert changed.temperature == 0.3 and changed.critic_net.ridge == 0.05
-    assert not changed.advantage_critic
+    assert changed.critic == "q"
+    with pytest.raises(ValueError, match="critic must be one of q, v_advantage, v_model"):
+        with_overrides(config, {"critic": "best"})
     with pytest.raises(ValueError, match="unknown config key 'temprature'"):
         with_overrides(config, {"temprature": "1"})
     with pytest.raises(ValueError, match="gamma"):
         with_overrides(config, {"gamma": "1.5"})
-    with pytest.raises(ValueError, match="NGnetConfig.ridge"):
+    with pytest.raises(ValueError, match="critic_net: NGnetConfig.ridge"):
         with_overrides(config, {"critic_net.ridge": "-1"})
     with pytest.raises(ValueError, match="gradient_noise is out of range"):
         with_overrides(config, {"gradient_noise": "0"})  # its log density would be NaN
-    with pytest.raises(ValueError, match="no learner config"):
-        default_config("cartpole", "swingup")
-
-
-def test_a_config_written_before_an_option_existed_reads_back_at_its_old_behaviour():
-    config = default_config("pendulum", "swingup")
-    saved = config.to_dict()
-    for key in ("actor_update", "value_replay", "actor_memory", "model_samples"):
-        del saved[key]
-    old = AgentConfig.from_dict(saved)
-    assert (old.actor_update, old.value_replay, old.actor_memory, old.model_samples) == (
-        "online", 0, 0.0, 0)
-    assert (config.actor_update, config.value_replay, config.actor_memory,
-            config.model_samples) == ("batch", 3, 0.8, 6000)
-    assert AgentConfig.from_dict(config.to_dict()) == config
 
 
 def test_model_critic_learns_the_held_action_outcome_and_q_is_r_plus_v():
-    config = dataclasses.replace(default_config("pendulum", "swingup"), advantage_model=True,
-                                 replay_sweeps=3)
-    critic = Critic(config, 5.0)
-    assert critic.q_net is None and set(critic.nets()) == {"critic_v", "critic_model"}
+    config = dataclasses.replace(preset("pendulum", "swingup"), replay_sweeps=3)
+    critic = make_critic(config, 5.0)
+    assert set(critic.nets()) == {"critic_v", "critic_model"}
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(0)})
     rng = np.random.default_rng(0)
     for _ in range(4):  # random held torques from the task's starts
         episode = run.run_episode(env, _RandomActor(config, rng), rng)
         critic.replay([episode.arrays()], lambda s: np.zeros(len(s)), rng)
-    states = critic.buffer[:200, :2]
+    states = critic.buffer.data[:200, :2]
     actions = rng.uniform(-5, 5, 200)
     truth = rollout.batch_rollout(env, lambda obs: np.full((200, 1), 0.0) + actions[:, None],
                                   states[:, :1], states[:, 1:], config.hold)
@@ -340,62 +279,35 @@ def test_model_critic_learns_the_held_action_outcome_and_q_is_r_plus_v():
     np.testing.assert_allclose(q, reward + config.gamma**config.hold * critic.value(predicted))
 
 
-def test_model_action_width_is_the_model_units_width_in_u_and_old_configs_keep_theirs():
-    config = default_config("pendulum", "swingup")
+def test_model_action_width_is_the_model_units_width_in_u():
+    config = preset("pendulum", "swingup")
     for width, expected in ((config.model_action_width, (0.25, 0.25, 0.25, 2.0)),
                             (0.0, (0.25,) * 4)):  # 0: model_net.init_width in u too
-        critic = Critic(dataclasses.replace(config, model_action_width=width), 5.0)
+        critic = make_critic(dataclasses.replace(config, model_action_width=width), 5.0)
         critic.model_net.add_unit(np.zeros(4), np.zeros(3))
         covariance = critic.model_net.covariances[0]
         np.testing.assert_allclose(covariance, np.diag(np.square(expected)), atol=2e-3)  # ridge
-        critic.v_net.add_unit(np.zeros(3), [0.0])  # V's units keep critic_net's widths
-        np.testing.assert_allclose(critic.v_net.covariances[0], 0.0625 * np.eye(3), atol=2e-3)
-    old = {key: value for key, value in config.to_dict().items() if key != "model_action_width"}
-    assert AgentConfig.from_dict(old).model_action_width == 0.0  # as the run it was written by
+        critic.v.net.add_unit(np.zeros(3), [0.0])  # V's units keep critic_net's widths
+        np.testing.assert_allclose(critic.v.net.covariances[0], 0.0625 * np.eye(3), atol=2e-3)
     with pytest.raises(ValueError, match="model_action_width"):
         with_overrides(config, {"model_action_width": "-1"})
-
-
-def test_model_depth_looks_ahead_with_the_actor_on_the_model_then_reads_v():
-    config = dataclasses.replace(default_config("pendulum", "swingup"), model_depth=3)
-    critic = Critic(config, 5.0)
-    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(1)})
-    rng = np.random.default_rng(1)
-    for _ in range(2):
-        critic.replay([run.run_episode(env, _RandomActor(config, rng), rng).arrays()],
-                      lambda s: np.zeros(len(s)), rng)
-    states, actions = critic.buffer[:50, :2], rng.uniform(-5, 5, 50)
-    with pytest.raises(ValueError, match="needs the critic's policy"):
-        critic.q(states, actions)
-    critic.policy = lambda x: 2.0 * np.sin(x[:, 0])  # an Omega of the state
-    discount = config.gamma ** config.hold
-    expected, following = critic.predict_outcome(states, actions)
-    for depth in (1, 2):
-        reward, following = critic.predict_outcome(following, 2.0 * np.sin(following[:, 0]))
-        expected = expected + discount**depth * reward
-    expected = expected + discount**3 * critic.value(following)
-    np.testing.assert_allclose(critic.q(states, actions), expected)
-    with pytest.raises(ValueError, match="model_depth"):
-        dataclasses.replace(config, model_depth=0)
-    with pytest.raises(ValueError, match="needs advantage_model"):
-        dataclasses.replace(config, advantage_model=False)
 
 
 def replay_two_episodes(config, seed: int, check) -> list[int]:
     """A fresh critic of `config` replays two episodes of `_RandomActor`; `check(critic,
     lengths, x, y, batch_size)` sees each V `partial_fit` call first, `lengths` holding the
     decision steps of the episodes run so far. Returns those lengths."""
-    critic = Critic(config, 5.0)
+    critic = make_critic(config, 5.0)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(seed)})
     rng = np.random.default_rng(seed)
-    original = critic.v_net.partial_fit
+    original = critic.v.net.partial_fit
     lengths = []
 
     def checking(x, y, weight=1.0, manage_units=True, batch_size=1):
         check(critic, lengths, x, y, batch_size)
         return original(x, y, weight=weight, manage_units=manage_units, batch_size=batch_size)
 
-    critic.v_net.partial_fit = checking
+    critic.v.net.partial_fit = checking
     for _ in range(2):
         data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
         lengths.append(data["rewards"].size)
@@ -404,16 +316,16 @@ def replay_two_episodes(config, seed: int, check) -> list[int]:
 
 
 def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
-    config = with_overrides(default_config("pendulum", "swingup"), {"value_replay": "2"})
+    config = with_overrides(preset("pendulum", "swingup"), {"value_replay": "2"})
     checked = []
 
     def check(critic, lengths, x, y, batch_size):
-        s = critic.state_scale.size
-        if len(x) == len(critic.buffer):  # a pass over the buffer: targets with V as it is now
-            buffer = critic.buffer
+        s = critic.inputs.state_scale.size
+        if len(x) == len(critic.buffer.data):  # a pass over the buffer: targets with V as it is now
+            buffer = critic.buffer.data
             targets = buffer[:, s + 1] + buffer[:, s + 2] * critic.value(buffer[:, s + 3:])
             order = np.lexsort(np.asarray(x).T)
-            expected = critic.features(buffer[:, :s])
+            expected = critic.inputs.features(buffer[:, :s])
             np.testing.assert_array_equal(np.asarray(x)[order], expected[np.lexsort(expected.T)])
             np.testing.assert_allclose(np.sort(np.ravel(y)), np.sort(targets), rtol=1e-12)
             checked.append(batch_size)
@@ -425,12 +337,12 @@ def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
 
 
 def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and_is_saved():
-    config = with_overrides(default_config("pendulum", "swingup"),
+    config = with_overrides(preset("pendulum", "swingup"),
                             {"late_ridge": "1e-3", "late_ridge_episode": "1"})
     ridges = []
 
     def check(critic, lengths, x, y, batch_size):
-        ridges.append((len(lengths), critic.v_net.config.ridge))
+        ridges.append((len(lengths), critic.v.net.config.ridge))
 
     replay_two_episodes(config, 3, check)
     assert {ridge for episode, ridge in ridges if episode == 1} == {1e-2}
@@ -444,74 +356,19 @@ def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and
                           lambda states: np.zeros(len(states)), rng)
         return critic
 
-    critic = replayed_twice(Critic(config, 5.0))
-    fresh = NGnet.from_state_dict(critic.v_net.state_dict())  # every unit solved anew
-    states = critic.features(critic.buffer[:, :2])
-    np.testing.assert_array_equal(fresh.predict(states), critic.v_net.predict(states))
+    critic = replayed_twice(make_critic(config, 5.0))
+    fresh = NGnet.from_state_dict(critic.v.net.state_dict())  # every unit solved anew
+    states = critic.inputs.features(critic.buffer.data[:, :2])
+    np.testing.assert_array_equal(fresh.predict(states), critic.v.net.predict(states))
     assert fresh.config.ridge == 1e-3
-    loaded = Critic(config, 5.0)
+    loaded = make_critic(config, 5.0)
     loaded.load_state_arrays(critic.state_arrays())
     assert loaded.episodes == 2
-    q_form = with_overrides(config, {"advantage_critic": "false", "advantage_model": "false"})
-    critic = replayed_twice(Critic(q_form, 5.0))
+    q_form = with_overrides(config, {"critic": "q"})
+    critic = replayed_twice(make_critic(q_form, 5.0))
     assert critic.q_net.config.ridge == 1e-3  # the Q form's critic_net
     with pytest.raises(ValueError, match="late_ridge is for the NGnet critics"):
-        dataclasses.replace(default_config("acrobot", "balance"), late_ridge=1e-3)
-
-
-@pytest.mark.parametrize("target", ["greedy", "softmax"])
-def test_value_target_fits_v_over_the_buffer_toward_the_models_q_on_the_grid(target):
-    config = with_overrides(default_config("pendulum", "swingup"),
-                            {"value_replay": "1", "value_target": target,
-                             "quadrature_points": "5"})
-    checked = []
-
-    def check(critic, lengths, x, y, batch_size):
-        s = critic.state_scale.size
-        if len(x) == len(critic.buffer) and critic.model_net.n_units:
-            states = critic.buffer[:, :s]
-            grid = np.linspace(-5.0, 5.0, 5)
-            q = np.stack([critic.q(states, np.full(len(states), u)) for u in grid], axis=1)
-            if target == "greedy":
-                expected = q.max(axis=1)
-            else:
-                pi = np.exp((q - q.max(axis=1, keepdims=True)) / config.temperature)
-                expected = (pi * q).sum(axis=1) / pi.sum(axis=1)
-            assert expected.min() >= q.min(axis=1).min() and np.ptp(q, axis=1).max() > 0
-            np.testing.assert_allclose(np.sort(np.ravel(y)), np.sort(expected), rtol=1e-9)
-            checked.append(batch_size)
-
-    replay_two_episodes(config, 3, check)
-    assert len(checked) == 2  # one pass an episode
-    with pytest.raises(ValueError, match="value_target"):
-        with_overrides(config, {"value_target": "max"})
-    with pytest.raises(ValueError, match="value_target softmax or greedy needs"):
-        dataclasses.replace(config, value_replay_lambda=0.5)
-
-
-def test_value_replay_lambda_targets_are_lambda_returns_within_each_buffered_episode():
-    config = with_overrides(default_config("pendulum", "swingup"),
-                            {"value_replay": "1", "value_replay_lambda": "0.9"})
-    seen = []
-
-    def check(critic, lengths, x, y, batch_size):
-        if len(x) == len(critic.buffer) == 2 * lengths[0]:  # the second episode's buffer pass
-            s = critic.state_scale.size
-            rewards, discounts = critic.buffer[:, s + 1], critic.buffer[:, s + 2]
-            values = critic.value(critic.buffer[:, s + 3:])
-            half = lengths[0]  # episode by episode, each bootstrapped at its own end
-            expected = np.concatenate([
-                lambda_returns(rewards[part], values[part], discounts[part], 0.9)
-                for part in (slice(0, half), slice(half, None))])
-            one_return = lambda_returns(rewards, values, discounts, 0.9)
-            np.testing.assert_allclose(np.sort(np.ravel(y)), np.sort(expected), rtol=1e-12)
-            assert not np.allclose(np.sort(expected), np.sort(one_return))
-            seen.append(len(x))
-
-    lengths = replay_two_episodes(config, 3, check)
-    assert seen == [2 * lengths[0]]
-    with pytest.raises(ValueError, match="value_replay_lambda"):
-        dataclasses.replace(config, value_replay_lambda=1.5)
+        dataclasses.replace(preset("acrobot", "balance"), late_ridge=1e-3)
 
 
 class _RandomActor:
@@ -540,7 +397,7 @@ def test_periodic_features_join_the_two_sides_of_the_wrap():
 
 
 def test_a_fall_ends_the_training_episode_as_terminal():
-    config = dataclasses.replace(default_config("acrobot", "balance", critic="best"),
+    config = dataclasses.replace(preset("acrobot", "balance"), critic="v_model",
                                  fall_angle=0.3)
     env = suite.load("acrobot", "balance", task_kwargs={"random": np.random.RandomState(0)})
     rng = np.random.default_rng(0)
@@ -550,8 +407,8 @@ def test_a_fall_ends_the_training_episode_as_terminal():
     assert episode.terminal and np.abs(angles[-1]).max() > 0.3
     assert np.abs(angles[:-1]).max() <= 0.3  # it stops at the first fallen state
     assert data["discounts"][-1] == 0.0 and np.all(data["discounts"][:-1] > 0)
-    critic = Critic(config, 20.0)
-    critic.v_net.add_unit(np.zeros(critic.features.dim), [5.0], width=10.0)
+    critic = make_critic(config, 20.0)
+    critic.v.net.add_unit(np.zeros(critic.inputs.features.dim), [5.0], width=10.0)
     values = critic.value(data["step_states"])
     assert values[-1] == 0.0 and np.all(values[:-1] != 0.0)
 
@@ -559,7 +416,7 @@ def test_a_fall_ends_the_training_episode_as_terminal():
 def _pendulum_learner(seed: int, **changes):
     """The pendulum's default config with `changes`, its environment, an agent and a
     generator, the environment and the generator seeded with `seed`."""
-    config = dataclasses.replace(default_config("pendulum", "swingup"), **changes)
+    config = dataclasses.replace(preset("pendulum", "swingup"), **changes)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(seed)})
     return config, env, agent_module.Agent(config, 5.0), np.random.default_rng(seed)
 
@@ -578,17 +435,17 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     agent.critic.model_net.partial_fit = lambda *a, **k: (batches.append(k["batch_size"]),
                                                           original(*a, **k))[1]
     agent.learn_episode([episode], rng)
-    assert agent.critic.buffer.shape[0] == 210
+    assert agent.critic.buffer.data.shape[0] == 210
     assert len(model_calls) == 2 and batches == [30, 30]
-    expected = agent.critic._inputs(agent.critic.buffer[:, :2], agent.critic.buffer[:, 2])
+    expected = agent.critic.inputs(agent.critic.buffer.data[:, :2], agent.critic.buffer.data[:, 2])
     for inputs, _, _ in model_calls:  # each sweep: the whole buffer, shuffled
         np.testing.assert_allclose(np.sort(inputs, axis=0), np.sort(expected, axis=0))
     (inputs, _, weights), = actor_calls
-    last = agent.actor.features(agent.critic.buffer[-100:, :2])
+    last = agent.actor.features(agent.critic.buffer.data[-100:, :2])
     assert inputs.shape[0] == 100 * 5
     np.testing.assert_allclose(np.sort(inputs, axis=0), np.sort(np.repeat(last, 5, 0), axis=0))
     np.testing.assert_allclose(weights.sum(), 100.0)  # normalised per state
-    with pytest.raises(ValueError, match="actor_replay needs actor_fit quadrature"):
+    with pytest.raises(ValueError, match="actor_replay needs actor_fit=quadrature"):
         dataclasses.replace(config, actor_fit="importance")
     for key in ("model_sweeps", "model_batch", "actor_batch", "actor_replay", "actor_states"):
         with pytest.raises(ValueError, match=key):
@@ -606,39 +463,11 @@ def test_model_samples_sets_the_model_passes_while_the_buffer_is_small():
         agent.learn_episode([episode], rng)
         del (agent.critic.model_net.partial_fit, agent.critic.model_net.fit,
              agent.critic.model_net.fit_grid)
-        assert {len(inputs) for inputs, _, _ in calls} == {agent.critic.buffer.shape[0]}
+        assert {len(inputs) for inputs, _, _ in calls} == {agent.critic.buffer.data.shape[0]}
         passes.append(len(calls))
     assert passes == [5, 3, 2, 2]
     with pytest.raises(ValueError, match="model_samples"):
         dataclasses.replace(config, model_samples=-1)
-
-
-def test_model_iterations_fit_the_model_by_batch_em_over_the_whole_buffer():
-    config, env, agent, rng = _pendulum_learner(
-        2, model_iterations=4, model_width_prior=0.5, replay_sweeps=1, value_replay=0,
-        actor_replay=50, quadrature_points=3)
-    agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
-    episode = run.run_episode(env, agent, rng)
-    model = agent.critic.model_net
-    expected = NGnet.from_state_dict(model.state_dict())
-    calls = []
-    spy(model, calls)
-    agent.learn_episode([episode], rng)
-    (inputs, outcomes, weights), = calls  # one fit, no on-line passes
-    buffer = agent.critic.buffer
-    np.testing.assert_array_equal(inputs, agent.critic._inputs(buffer[:, :2], buffer[:, 2]))
-    np.testing.assert_array_equal(weights, 1.0)
-    expected.produce(inputs[70:], outcomes[70:])  # units for the episode's transitions
-    expected.fit(inputs, outcomes, n_iter=4, width_prior=0.5)
-    np.testing.assert_allclose(model.statistics()["xx"], expected.statistics()["xx"])
-    np.testing.assert_allclose(model.regressors, expected.regressors)
-    with pytest.raises(ValueError, match="model_step needs model_iterations=0"):
-        dataclasses.replace(config, model_step=True)
-    with pytest.raises(ValueError, match="model_width_prior needs model_iterations"):
-        dataclasses.replace(config, model_iterations=0)
-    for key in ("model_iterations", "model_width_prior"):
-        with pytest.raises(ValueError, match=key):
-            with_overrides(config, {key: "-1"})
 
 
 def _second_actor_fit(**changes):
@@ -655,37 +484,27 @@ def _second_actor_fit(**changes):
     return inputs, weights, agent
 
 
-def test_actor_states_draws_that_many_distinct_buffer_states():
-    inputs, weights, agent = _second_actor_fit(actor_states=30, actor_states_weighted=False)
+def test_actor_states_draws_that_many_distinct_buffer_states_each_standing_for_the_rest():
+    inputs, weights, agent = _second_actor_fit(actor_states=30)
     states = np.unique(inputs, axis=0)
-    last = agent.actor.features(agent.critic.buffer[-100:, :2])
+    last = agent.actor.features(agent.critic.buffer.data[-100:, :2])
     assert inputs.shape[0] == 30 * 5 and states.shape[0] == 30
     assert all(np.isclose(last, row).all(axis=1).any() for row in states)
-    np.testing.assert_allclose(weights.reshape(30, 5).sum(axis=1), 1.0)  # pi, one a state
-
-
-def test_actor_states_weighted_counts_each_drawn_state_for_the_whole_buffer():
-    inputs, weights, _ = _second_actor_fit(actor_states=30, actor_states_weighted=True)
-    assert inputs.shape[0] == 30 * 5
-    np.testing.assert_allclose(weights.reshape(30, 5).sum(axis=1), 100 / 30)
+    np.testing.assert_allclose(weights.reshape(30, 5).sum(axis=1), 100 / 30)  # pi x 100/30
 
 
 class SineCritic:
     """A stand-in critic whose Q(x, u) = -(u - 3 sin q)^2 peaks at u = 3 sin q."""
 
     @staticmethod
-    def q_grid(states, actions):
-        return -(actions[None, :] - 3.0 * np.sin(states[:, :1])) ** 2
-
-    @staticmethod
-    def action_gradient(states, actions):
-        return -2.0 * (actions - 3.0 * np.sin(states[:, 0]))
+    def q(states, actions):
+        return -(np.reshape(actions, -1) - 3.0 * np.sin(np.atleast_2d(states)[:, 0])) ** 2
 
 
 def test_batch_actor_update_fits_the_softmax_target_mean_at_the_states():
     """actor_update=batch: weighted batch EM over the quadrature samples (18), anchored; the
     actor then follows its target closely, where one on-line pass lags behind it."""
-    config = dataclasses.replace(plain(default_config("pendulum", "swingup")), temperature=0.5,
+    config = dataclasses.replace(plain(preset("pendulum", "swingup")), temperature=0.5,
                                  actor_grid=0)  # one wide unit, then production
     rng = np.random.default_rng(7)
     states = rng.uniform(-1, 1, (600, 2)) * np.array([3.0, 6.0])
@@ -706,66 +525,8 @@ def test_batch_actor_update_fits_the_softmax_target_mean_at_the_states():
             with_overrides(config, {key: "-1"})
 
 
-def test_model_step_learns_each_control_step_and_q_composes_it_hold_times():
-    from emrl.agent import Agent
-
-    config = dataclasses.replace(default_config("pendulum", "swingup"), model_step=True,
-                                 model_samples=500, fall_angle=2.5)
-    critic = Critic(config, 5.0)
-    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(2)})
-    rng = np.random.default_rng(2)
-    calls, steps = [], 0
-    spy(critic.model_net, calls)
-    for _ in range(2):
-        data = run.run_episode(env, _RandomActor(config, rng), rng).arrays()
-        critic.replay([data], lambda s: np.zeros(len(s)), rng)
-        steps += data["step_rewards"].size
-    # The step buffer: every control step, with the held action of its decision.
-    buffer = critic.step_buffer
-    assert buffer.shape == (steps, 6)
-    last = buffer[-data["step_rewards"].size:]
-    np.testing.assert_array_equal(last[:, 2], np.repeat(data["actions"], config.hold)[:len(last)])
-    np.testing.assert_array_equal(last[:, 3], data["step_rewards"])
-    np.testing.assert_array_equal(last[:, :2], data["step_states"][:-1])
-    np.testing.assert_array_equal(last[:, 4:], data["step_states"][1:])
-    # The model's samples: model_samples an episode, drawn from the step buffer.
-    assert [len(x) for x, _, _ in calls] == [500, 500]
-    # Q: the step model composed hold times with u held, then V; a fall ends the sum.
-    states = np.array([[0.3, 1.0], [2.4, 8.0], [-1.0, -2.0]])
-    actions = np.array([1.0, 5.0, -3.0])
-    total, x, alive = np.zeros(3), states.copy(), np.ones(3, bool)
-    for step in range(config.hold):
-        reward, following = critic._model_step(x, actions)
-        total += config.gamma**step * alive * reward
-        x = np.where(alive[:, None], following, x)
-        alive &= np.abs(x[:, 0]) <= config.fall_angle
-    predicted_reward, predicted_next = critic.predict_outcome(states, actions)
-    np.testing.assert_allclose(predicted_reward, total)
-    np.testing.assert_allclose(predicted_next, x)
-    np.testing.assert_allclose(critic.q(states, actions),
-                               total + config.gamma**config.hold * critic.value(x))
-    # A fall: constant velocity, reward 1 a step; from 2.4 rad at 8 rad/s the second step
-    # passes 2.5 rad, is counted, and ends the sum there.
-    critic._model_step = lambda x, u: (np.ones(len(x)), x + np.array([0.01, 0.0]) * x[:, 1:])
-    reward, following = critic.predict_outcome(states[1:2], actions[1:2])
-    np.testing.assert_allclose(reward, [1.0 + config.gamma])
-    np.testing.assert_allclose(following, [[2.56, 8.0]])
-    assert critic.value(following)[0] == 0.0
-    # The step model learns between episodes only, and an agent keeps its buffer in files.
-    agent = Agent(config, 5.0)
-    agent.critic_step(states[0], 1.0, 0.5, 0.9, states[1])
-    assert agent.critic.model_net.n_units == 0
-    agent.critic.step_buffer = buffer
-    restored = Agent.from_state_arrays(agent.state_arrays())
-    np.testing.assert_array_equal(restored.critic.step_buffer, buffer)
-    with pytest.raises(ValueError, match="model_step needs advantage_model"):
-        dataclasses.replace(config, advantage_model=False, advantage_critic=True)
-    with pytest.raises(ValueError, match="model_step needs model_samples"):
-        dataclasses.replace(config, model_samples=0)
-
-
 def test_restarts_fill_the_episodes_time_with_fresh_starts_after_each_fall():
-    config = dataclasses.replace(default_config("acrobot", "balance", critic="best"),
+    config = dataclasses.replace(preset("acrobot", "balance"), critic="v_model",
                                  fall_angle=0.3, restarts=True)
     env = suite.load("acrobot", "balance", task_kwargs={"random": np.random.RandomState(0)})
     rng = np.random.default_rng(0)
@@ -784,12 +545,12 @@ def test_restarts_fill_the_episodes_time_with_fresh_starts_after_each_fall():
 
 
 def test_replay_of_several_trajectories_cuts_the_lambda_returns_between_them():
-    config = default_config("pendulum", "swingup")
+    config = preset("pendulum", "swingup")
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(3)})
     rng = np.random.default_rng(3)
     data = [run.run_episode(env, _RandomActor(config, rng), rng).arrays() for _ in range(2)]
-    critic = Critic(config, 5.0)
-    critic.v_net.add_unit(np.zeros(critic.features.dim), [5.0], width=10.0)
+    critic = make_critic(config, 5.0)
+    critic.v.net.add_unit(np.zeros(critic.inputs.features.dim), [5.0], width=10.0)
     step_lambda = config.trace_lambda ** (1 / config.hold)
     expected = [lambda_returns(d["step_rewards"], critic.value(d["step_states"][1:]),
                                np.full(d["step_rewards"].size, config.gamma), step_lambda)
@@ -799,12 +560,12 @@ def test_replay_of_several_trajectories_cuts_the_lambda_returns_between_them():
                             np.full(sum(d["step_rewards"].size for d in data), config.gamma),
                             step_lambda)
     calls = []
-    spy(critic.v_net, calls)
+    spy(critic.v.net, calls)
     critic.replay(data, lambda s: np.zeros(len(s)), rng)
     targets = np.sort(calls[0][1].ravel())  # the first pass over the episode's control steps
     np.testing.assert_allclose(targets, np.sort(np.concatenate(expected)), rtol=1e-12)
     assert not np.allclose(targets, np.sort(joined))
-    assert critic.buffer.shape[0] == sum(d["actions"].size for d in data)
+    assert critic.buffer.data.shape[0] == sum(d["actions"].size for d in data)
 
 
 def test_critic_diagnostics_pool_the_first_half_of_every_trajectory():
@@ -834,47 +595,9 @@ def test_critic_diagnostics_pool_the_first_half_of_every_trajectory():
     assert alone["critic_mc_rmse"] != pytest.approx(diagnostics["critic_mc_rmse"])
 
 
-def test_mirror_replays_each_trajectory_and_its_reflection_through_the_upright():
-    config, env, agent, rng = _pendulum_learner(0, mirror=True, replay_sweeps=1)
-    episodes = run.run_learning_episode(env, agent, rng)
-    agent.learn_episode(episodes, rng)
-    data = [episode.arrays() for episode in episodes]
-    reflected = agent_module.mirrored(data[0])
-    np.testing.assert_array_equal(reflected["states"], -data[0]["states"])
-    np.testing.assert_array_equal(reflected["actions"], -data[0]["actions"])
-    np.testing.assert_array_equal(reflected["rewards"], data[0]["rewards"])
-    steps = sum(d["actions"].size for d in data)
-    buffer = agent.critic.buffer
-    assert buffer.shape[0] == 2 * steps  # every decision transition, then its mirror image
-    np.testing.assert_array_equal(buffer[steps:, :3], -buffer[:steps, :3])  # x, u
-    np.testing.assert_array_equal(buffer[steps:, 3:5], buffer[:steps, 3:5])  # R, gamma^k
-    np.testing.assert_array_equal(buffer[steps:, 5:], -buffer[:steps, 5:])  # x'
-
-
-def test_mirror_angle_reflects_only_the_parts_of_trajectories_near_the_upright():
-    config, env, agent, rng = _pendulum_learner(0, mirror=True, mirror_angle=np.pi / 2,
-                                                replay_sweeps=1)
-    episodes = run.run_learning_episode(env, agent, rng)
-    agent.learn_episode(episodes, rng)
-    data = [episode.arrays() for episode in episodes]
-    steps = sum(d["actions"].size for d in data)
-    buffer = agent.critic.buffer
-    own, reflected = buffer[:steps], buffer[steps:]
-    near = own[np.abs(own[:, 0]) <= np.pi / 2]
-    assert 0 < near.shape[0] < steps  # the episode went below the horizontal and above it
-    np.testing.assert_array_equal(reflected[:, :3], -near[:, :3])  # x, u
-    np.testing.assert_array_equal(reflected[:, 3:5], near[:, 3:5])  # R, gamma^k
-    np.testing.assert_array_equal(reflected[:, 5:], -near[:, 5:])  # x'
-    for part in agent_module.within_angle(data[0], np.pi / 2, config.hold):
-        assert part["step_states"].shape[0] == part["step_rewards"].size + 1
-        np.testing.assert_array_equal(part["step_states"][[0, -1]], part["states"][[0, -1]])
-    with pytest.raises(ValueError, match="mirror_angle"):
-        dataclasses.replace(config, mirror_angle=0.0)
-
-
 @pytest.mark.parametrize("actor_class", [SoftmaxActor, GradientActor])
 def test_an_actor_state_counted_twice_fits_as_that_state_given_twice(actor_class):
-    config = dataclasses.replace(plain(default_config("pendulum", "swingup")), temperature=0.5,
+    config = dataclasses.replace(plain(preset("pendulum", "swingup")), temperature=0.5,
                                  actor_grid=0, actor_update="batch")
     states = np.random.default_rng(3).uniform(-1, 1, (200, 2)) * np.array([3.0, 6.0])
     actors = [actor_class(config, 5.0) for _ in range(2)]

@@ -6,13 +6,13 @@ import pytest
 from emrl import cli, media, reproduce, run
 from suite import pendulum
 
-TOKENS = ["tasks", "render", "train", "evaluate", "reproduce", "--tasks", "--actors", "--grid",
+TOKENS = ["tasks", "render", "train", "evaluate", "reproduce", "--tasks", "--presets", "--grid",
           "--backend", "ray", "--workers", "pendulum/swingup", "acrobot/x", "hold=1,2",
           "pendulum", "swingup", "acrobot", "balance",
-          "cartpole", "--episodes", "--seed", "--out", "--actor", "--critic", "--set",
+          "cartpole", "--episodes", "--seed", "--out", "--preset", "presets", "--set",
           "--policy", "--init", "--video", "--plot", "--strobe", "--resume", "--overwrite",
           "--bogus", "-x", "0", "-1", "3", "1e9", "nan", "inf", "abc", "softmax", "gradient",
-          "faithful", "best", "zero", "reference", "bottom", "gamma=2", "gamma", "=", "a=b",
+          "faithful", "emrl", "previous", "zero", "reference", "bottom", "gamma=2", "gamma", "=", "a=b",
           "temperature=-1", "hold=0", "critic_net.ridge=x", "out/dir", "/proc/nope/x", ""]
 
 
@@ -44,4 +44,5 @@ def test_help_names_the_pendulums_initial_states_and_the_defaults(capsys):
     with pytest.raises(SystemExit):
         cli.main(["train", "--help"])
     train_help = " ".join(capsys.readouterr().out.split())
-    assert "episodes to train (default: 30)" in train_help and "(default: 0)" in train_help
+    assert "episodes to train (default: 40)" in train_help and "(default: 0)" in train_help
+    assert "emrl, previous or faithful (default: emrl" in train_help

@@ -260,24 +260,19 @@ def test_set_ridge_solves_every_unit_with_the_new_ridge():
     assert np.abs(net.predict(x) - before).max() > 1e-3
     with pytest.raises(ValueError, match="ridge"):
         net.set_ridge(-1.0)
-    net.set_ridge(0.3, "input")
-    assert NGnet.from_state_dict(net.state_dict()).config.ridge_scale == "input"
-    assert np.abs(net.predict(x) - rebuilt.predict(x)).max() > 1e-6
 
 
-def test_the_ridge_scales_with_the_trace_or_with_each_inputs_own_spread():
+def test_the_ridge_scales_with_the_trace_of_the_covariance():
     rng = np.random.default_rng(12)
     x = rng.normal(size=(400, 2)) * [1.0, 0.01]  # one input spread 100x less than the other
     y = x[:, :1] + x[:, 1:]
-    for scale in ("trace", "input"):
-        net = NGnet(2, 1, NGnetConfig(ridge=0.1, ridge_scale=scale))
-        net.add_unit([0.0, 0.0], [0.0])
-        net.fit(x, y, n_iter=1)  # one unit: Sigma is the inputs' own covariance
-        covariance = x.T @ x / len(x) - np.outer(x.mean(axis=0), x.mean(axis=0))
-        ridge = (0.1 * np.trace(covariance) / 2 * np.ones(2) if scale == "trace"
-                 else 0.1 * np.diag(covariance))
-        expected = covariance + np.diag(ridge + net.config.ridge_floor)
-        np.testing.assert_allclose(net.covariances[0], expected, rtol=1e-9)
+    net = NGnet(2, 1, NGnetConfig(ridge=0.1))
+    net.add_unit([0.0, 0.0], [0.0])
+    net.fit(x, y, n_iter=1)  # one unit: Sigma is the inputs' own covariance
+    covariance = x.T @ x / len(x) - np.outer(x.mean(axis=0), x.mean(axis=0))
+    ridge = 0.1 * np.trace(covariance) / 2 * np.ones(2)
+    expected = covariance + np.diag(ridge + net.config.ridge_floor)
+    np.testing.assert_allclose(net.covariances[0], expected, rtol=1e-9)
 
 
 def test_load_rejects_bad_files(tmp_path):
@@ -303,8 +298,7 @@ def test_load_rejects_bad_files(tmp_path):
 
 @pytest.mark.parametrize("field,value", [("init_width", -1.0), ("discount_a", 1.0),
                                          ("max_discount", 0.0), ("max_units", 0),
-                                         ("ridge", -1.0), ("initial_eta", 2.0),
-                                         ("ridge_scale", "diagonal")])
+                                         ("ridge", -1.0), ("initial_eta", 2.0)])
 def test_config_rejects_out_of_range_values_by_name(field, value):
     with pytest.raises(ValueError, match=f"NGnetConfig.{field}"):
         dataclasses.replace(NGnetConfig(), **{field: value})

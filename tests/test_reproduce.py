@@ -1,6 +1,5 @@
 """emrl reproduce: jobs, aggregation over seeds, resuming, backends, the command line."""
 
-import dataclasses
 import json
 import math
 import os
@@ -13,7 +12,6 @@ import time
 import pytest
 
 from emrl import cli, reproduce, run
-from emrl.config import AgentConfig
 
 
 def _rows(solved_at, episodes=6, final_success=0.5):
@@ -29,10 +27,10 @@ def _rows(solved_at, episodes=6, final_success=0.5):
     return rows
 
 
-def _synthetic(tmp_path, solved, actor="softmax"):
+def _synthetic(tmp_path, solved, preset="emrl"):
     jobs = []
     for seed, solved_at in enumerate(solved):
-        job = reproduce.Job("pendulum", "swingup", actor, "best", seed, 6)
+        job = reproduce.Job("pendulum", "swingup", preset, seed, 6)
         (tmp_path / job.name).mkdir()
         run.write_progress(tmp_path / job.name / "progress.csv", _rows(solved_at))
         jobs.append(job)
@@ -48,8 +46,8 @@ def test_order_statistic_interpolates_and_keeps_never():
 
 
 def test_aggregate_gives_medians_iqr_and_solved_counts(tmp_path):
-    jobs = (_synthetic(tmp_path, [5, 3, None, 4], actor="softmax")
-            + _synthetic(tmp_path, [2, 6, 4], actor="gradient"))
+    jobs = (_synthetic(tmp_path, [5, 3, None, 4], preset="emrl")
+            + _synthetic(tmp_path, [2, 6, 4], preset="previous"))
     summary = reproduce.aggregate(jobs, reproduce.read_runs(jobs, tmp_path))
     softmax, gradient = summary["groups"]
     assert softmax["episodes_to_success"] == [5, 3, None, 4]
@@ -64,7 +62,7 @@ def test_aggregate_gives_medians_iqr_and_solved_counts(tmp_path):
     assert len(summary["runs"]) == 7
     assert [r["last_success"] for r in summary["runs"]][:4] == pytest.approx(last)
     table = reproduce.results_table(summary["groups"])
-    assert "| pendulum swingup | softmax | best | - | 4.5 (3.75-never), 19 | 3 / 4" in table
+    assert "| pendulum swingup | emrl | - | 4.5 (3.75-never), 19 | 3 / 4" in table
 
 
 def test_the_last_success_is_the_mean_over_the_last_ten_episodes():
@@ -78,34 +76,31 @@ def test_representative_is_the_median_seed(tmp_path):
     assert reproduce.representative(jobs, runs).seed == 3  # ranks 2, 3, [5], 9, never
 
 
-def test_the_default_critic_is_each_tasks_and_a_combination_named_twice_runs_once():
+def test_a_preset_is_each_tasks_own_and_a_combination_named_twice_runs_once():
     tasks = [("pendulum", "swingup"), ("acrobot", "balance")]
-    jobs = reproduce.make_jobs(tasks, ["softmax"], ["default"], [0], 3)
-    assert [(job.domain, job.critic) for job in jobs] == [("pendulum", "best"),
-                                                         ("acrobot", "value_gradient")]
-    assert jobs[1].config().value_gradient and not jobs[0].config().value_gradient
-    again = reproduce.make_jobs(tasks[1:], ["softmax"], ["default", "value_gradient"],
-                                range(2), 3)
+    jobs = reproduce.make_jobs(tasks, ["emrl"], [0], 3)
+    assert [job.config().critic for job in jobs] == ["v_model", "value_gradient"]
+    again = reproduce.make_jobs(tasks[1:], ["emrl", "emrl"], range(2), 3)
     assert [job.seed for job in again] == [0, 1]
 
 
 def test_make_jobs_grid_and_validation():
-    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], range(2), 3,
+    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["emrl"], range(2), 3,
                                fixed={"hold": "5"}, grid={"temperature": ["0.3", "0.6"]})
     assert len(jobs) == 4 and len({job.group for job in jobs}) == 2
     assert jobs[0].config().hold == 5 and jobs[0].config().temperature == 0.3
     assert "temperature=0.6" in jobs[-1].name
     with pytest.raises(ValueError, match="unknown config key"):
-        reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0], 3,
+        reproduce.make_jobs([("pendulum", "swingup")], ["emrl"], [0], 3,
                             grid={"no_such_key": ["1"]})
     with pytest.raises(ValueError, match="out of range"):
-        reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0], 3,
+        reproduce.make_jobs([("pendulum", "swingup")], ["emrl"], [0], 3,
                             grid={"gamma": ["0.5", "1.5"]})
 
 
 def test_interrupted_reproduce_resumes_without_redoing(tmp_path):
     root = tmp_path / "runs"
-    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0, 1], 2)
+    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["emrl"], [0, 1], 2)
     finished, interrupted = jobs
     reproduce.run_job(finished, root / finished.name)
     first_write = (root / finished.name / "agent.npz").stat().st_mtime_ns
@@ -122,8 +117,8 @@ def test_interrupted_reproduce_resumes_without_redoing(tmp_path):
 
 
 def test_run_job_refuses_a_folder_of_another_config(tmp_path):
-    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1)
-    other = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1, (("hold", "5"),))
+    job = reproduce.Job("pendulum", "swingup", "emrl", 0, 1)
+    other = reproduce.Job("pendulum", "swingup", "emrl", 0, 1, (("hold", "5"),))
     folder = tmp_path / job.name
     folder.mkdir()
     (folder / "config.json").write_text(json.dumps({"config": other.config().to_dict(),
@@ -133,25 +128,13 @@ def test_run_job_refuses_a_folder_of_another_config(tmp_path):
 
 
 def test_run_all_refuses_a_finished_run_of_another_config_instead_of_reading_it_back(tmp_path):
-    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1)
-    old_default = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1,
+    job = reproduce.Job("pendulum", "swingup", "emrl", 0, 1)
+    old_default = reproduce.Job("pendulum", "swingup", "emrl", 0, 1,
                                 (("model_action_width", "0"),))
     run.prepare_run_folder(tmp_path / job.name)  # the name the new default's run would have
     run.train(old_default.config(), 0, 1, tmp_path / job.name, media=False)
     with pytest.raises(ValueError, match="another config"):
         reproduce.run_all([job], tmp_path, workers=1)
-
-
-def test_a_run_written_before_an_option_existed_is_resumed_not_refused(tmp_path):
-    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 2)
-    folder = tmp_path / job.name
-    run.prepare_run_folder(folder)
-    run.train(job.config(), job.seed, 1, folder, media=False)
-    saved = json.loads((folder / "config.json").read_text())
-    del saved["config"]["model_depth"]  # as an older emrl wrote it
-    (folder / "config.json").write_text(json.dumps(saved))
-    reproduce.run_job(job, folder)
-    assert len(run.read_progress(folder / "progress.csv")) == 2
 
 
 def test_each_worker_runs_with_one_blas_thread(tmp_path, monkeypatch):
@@ -166,7 +149,7 @@ def test_each_worker_runs_with_one_blas_thread(tmp_path, monkeypatch):
             (pathlib.Path(folder) / name).write_bytes(b"")
 
     monkeypatch.setattr(reproduce, "run_job", record)
-    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 1)
+    job = reproduce.Job("pendulum", "swingup", "emrl", 0, 1)
     with threadpoolctl.threadpool_limits(2):  # as if the machine had more cores
         reproduce._run_job_in((job, tmp_path))  # a local worker
         reproduce._run_job_files(job, {})  # a Ray task
@@ -181,7 +164,7 @@ def _progress_without_time(root, job, folder=None):
 
 def test_local_and_ray_backends_give_identical_runs(tmp_path):
     pytest.importorskip("ray", reason="the ray extra is not installed (pip install -e '.[ray]')")
-    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0, 1], 2)
+    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["emrl"], [0, 1], 2)
     reproduce.run_all(jobs, tmp_path / "local", backend="local", workers=2)
     reproduce.run_all(jobs, tmp_path / "ray", backend="ray", workers=2)
     for job in jobs:
@@ -198,13 +181,13 @@ def test_report_files_from_run_folders(tmp_path):
     saved = json.loads((tmp_path / "summary.json").read_text())
     assert saved["groups"] == summary["groups"] and saved["groups"][0]["solved"] == 1
     report = (tmp_path / "report.md").read_text()
-    assert "`emrl reproduce --test`" in report and "| pendulum swingup | softmax" in report
+    assert "`emrl reproduce --test`" in report and "| pendulum swingup | emrl" in report
     assert (tmp_path / "curves-pendulum-swingup.png").stat().st_size > 1000
 
 
 @pytest.mark.parametrize("argv, message", [
     (["--tasks", "pendulum/balance"], "unknown task 'pendulum/balance'"),
-    (["--actors", "softmax,greedy"], "unknown actor 'greedy'"),
+    (["--presets", "emrl,greedy"], "unknown preset 'greedy' for pendulum swingup"),
     (["--grid", "no_such=1,2"], "unknown config key"),
     (["--grid", "temperature"], "--grid takes KEY=V1,V2"),
     (["--set", "gamma=2"], "gamma is out of range"),
@@ -248,7 +231,7 @@ def test_a_worker_killed_from_outside_is_an_error_not_a_hang(tmp_path):
 def _reproduce_past_its_first_checkpoint(out: pathlib.Path) -> subprocess.Popen:
     """A 2-worker pendulum `emrl reproduce` into `out`, once a run has saved an episode."""
     command = [sys.executable, "-m", "emrl.cli", "reproduce", "--seeds", "2",
-               "--tasks", "pendulum/swingup", "--actors", "softmax", "--episodes", "60",
+               "--tasks", "pendulum/swingup", "--presets", "emrl", "--episodes", "60",
                "--workers", "2", "--no-figures", "--out", str(out)]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
@@ -304,34 +287,18 @@ def test_a_killed_reproduce_stops_its_workers(tmp_path):
     assert episodes and max(episodes) < 60
 
 
-def test_a_run_of_the_on_line_actor_from_before_actor_update_is_not_taken_for_a_batch_one(
-        tmp_path):
-    """actor_update's default changed: a config without the key ran the on-line fit."""
-    job = reproduce.Job("pendulum", "swingup", "softmax", "best", 0, 2)
-    online = dataclasses.replace(job.config(), actor_update="online")
-    folder = tmp_path / job.name
-    run.prepare_run_folder(folder)
-    run.train(online, job.seed, 1, folder, media=False)
-    saved = json.loads((folder / "config.json").read_text())
-    del saved["config"]["actor_update"]  # as emrl wrote it before the option
-    (folder / "config.json").write_text(json.dumps(saved))
-    assert AgentConfig.from_dict(saved["config"]) == online
-    with pytest.raises(ValueError, match="another config"):
-        reproduce.run_job(job, folder)
-
-
 def test_a_run_with_many_settings_gets_a_short_distinct_folder_name(tmp_path):
     many = {key: "1e-6" for key in ("actor_net.ridge", "critic_net.ridge", "model_net.ridge")}
     many.update(actor_memory="0", actor_anchor="0", actor_iterations="10", fall_angle="0.5",
                 restarts="true", quadrature_points="41", replay_sweeps="0",
-                online_critic="false", value_replay="10", value_target="greedy")
-    jobs = reproduce.make_jobs([("acrobot", "balance")], ["softmax"], ["best"], range(2), 1,
+                online_critic="false", value_replay="10", critic="v_advantage")
+    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["emrl"], range(2), 1,
                                fixed=many, grid={"temperature": ["0.3", "0.6"]})
     names = [job.name for job in jobs]
     assert all(len(name) <= reproduce.MAX_NAME for name in names)
     assert len(set(names)) == len(jobs) and names == [job.name for job in jobs]
-    assert all(name.startswith("acrobot-balance-softmax-best-14-settings-") for name in names)
+    assert all(name.startswith("pendulum-swingup-emrl-14-settings-") for name in names)
     (tmp_path / names[0]).mkdir()  # a name the file system takes
-    short = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"], [0], 1,
+    short = reproduce.make_jobs([("pendulum", "swingup")], ["emrl"], [0], 1,
                                 fixed={"hold": "5"})[0]
-    assert short.name == "pendulum-swingup-softmax-best-hold=5-seed0"
+    assert short.name == "pendulum-swingup-emrl-hold=5-seed0"

@@ -9,7 +9,7 @@ import emrl
 import suite
 from emrl import cli, run
 from emrl.agent import Agent
-from emrl.config import default_config
+from emrl.presets import preset
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +55,7 @@ def test_the_value_policy_slice_holds_the_critics_value_and_the_actors_torque(pe
 
 
 def test_the_value_of_a_q_critic_is_q_at_the_deterministic_action():
-    config = default_config("pendulum", "swingup", critic="faithful")
+    config = preset("pendulum", "swingup", "faithful")
     agent = Agent(config, torque_limit=5.0)
     states = np.array([[0.1, 0.0], [-2.0, 1.0], [3.0, -4.0]])
     agent.critic.q_net.add_unit(np.zeros(3), [2.0], width=1.0)
@@ -114,13 +114,12 @@ def test_results_do_not_depend_on_the_blas_thread_count(tmp_path):
 
 
 def run_config():
-    from emrl.config import default_config
-
-    return default_config("pendulum", "swingup")
+    return preset("pendulum", "swingup")
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["train", "cartpole", "swingup", "--out", "x"], "no learner config"),
+    (["train", "cartpole", "swingup", "--out", "x"], "no presets for cartpole swingup"),
+    (["train", "pendulum", "swingup", "--out", "x", "--preset", "best"], "unknown preset"),
     (["train", "pendulum", "swingup", "--out", "x", "--set", "gama=0.9"], "unknown config key"),
     (["train", "pendulum", "swingup", "--out", "x", "--set", "gamma=2"], "gamma"),
     (["train", "pendulum", "swingup", "--out", "x", "--set", "gamma"], "KEY=VALUE"),
@@ -130,11 +129,11 @@ def run_config():
     (["train", "pendulum", "swingup", "--out", "x", "--set", "hold=1.5"], "bad value for hold"),
     (["train", "pendulum", "swingup", "--out", "x", "--episodes", "-3"], "at least 1"),
     (["train", "pendulum", "swingup", "--out", "x", "--bogus"], "unrecognized arguments"),
-    (["train", "pendulum", "balance", "--out", "x"], "valid: pendulum swingup"),
-    (["train", "pendulum", "swingup", "--out", "x", "--critic", "value_gradient"],
-     "for the acrobot only"),
-    (["train", "acrobot", "balance", "--out", "x", "--critic", "best", "--set",
-      "value_gradient=true"], "use --critic value_gradient"),
+    (["train", "pendulum", "balance", "--out", "x"], "valid: acrobot balance, pendulum swingup"),
+    (["train", "pendulum", "swingup", "--out", "x", "--set", "critic=value_gradient"],
+     "value_gradient is for the acrobot"),
+    (["train", "acrobot", "balance", "--out", "x", "--set", "online_critic=true"],
+     "needs online_critic=false"),
     (["train", "pendulum", "swingup", "--out", "/proc/nope/x"], "/proc/nope"),
     (["evaluate", "nowhere"], "no such file"),
 ])
@@ -227,7 +226,7 @@ def test_non_finite_statistics_stop_training_and_keep_the_last_checkpoint(tmp_pa
         diagnostics = learn(self, episode, rng)
         calls["n"] += 1
         if calls["n"] == 2:
-            self.critic.v_net._stats[0, 0] = np.nan
+            self.critic.v.net._stats[0, 0] = np.nan
         return diagnostics
 
     monkeypatch.setattr(Agent, "learn_episode", poisoned)

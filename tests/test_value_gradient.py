@@ -5,10 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from emrl import value_gradient
 from emrl.agent import Agent
-from emrl.config import default_config, with_overrides
-from emrl.value_gradient import AffineModel, LinearField, Quadratic, ValueGradientCritic
+from emrl.config import with_overrides
+from emrl.critics import value_gradient
+from emrl.critics.common import NetInputs
+from emrl.critics.value_gradient import AffineModel, LinearField, Quadratic, ValueGradientCritic
+from emrl.presets import preset
 
 SCALE = np.array([0.3, 0.6, 2.0, 4.0])
 
@@ -31,11 +33,11 @@ def test_a_quadratic_fitted_to_values_is_recovered_and_its_gradient_is_its_deriv
 
 
 def test_the_fields_line_integral_is_exact_and_zero_past_a_fall():
-    config = default_config("acrobot", "balance", critic="value_gradient")  # falls at 0.5
+    inputs = NetInputs(preset("acrobot", "balance"), 5.0)  # falls at 0.5
     rng = np.random.default_rng(4)
-    field = LinearField(config, rng.normal(size=(5, 4)))
+    field = LinearField(inputs, rng.normal(size=(5, 4)))
     x = rng.uniform(-0.8, 0.8, (200, 4)) * SCALE  # none fallen
-    np.testing.assert_allclose(LinearField.fit(config, x, field(x)).coefficients,
+    np.testing.assert_allclose(LinearField.fit(inputs, x, field(x)).coefficients,
                                field.coefficients, atol=1e-10)
     start = np.array([[0.1, -0.2, 0.5, 1.0], [0.45, 0.0, 0.0, 0.0], [0.6, 0.0, 1.0, 0.0],
                       [0.0, 0.1, 0.0, 0.0]])
@@ -77,9 +79,26 @@ def _riccati(a, b, q, r, discount, rounds=2000):
     return p
 
 
-def test_affine_model_recovers_a_linear_system_and_dhp_its_riccati_value():
+def guards(monkeypatch, growth=True, bound=True, stable=True):
+    """The DHP fit's guards as named (the others off), its model from every angle within
+    1 rad: the toy system's states reach past the acrobot's 0.25."""
+    monkeypatch.setattr(value_gradient, "MODEL_ANGLE", 1.0)
+    if not growth:
+        monkeypatch.setattr(value_gradient, "GROWTH", np.inf)
+    if not bound:
+        monkeypatch.setattr(value_gradient, "BOUND", np.inf)
+    if not stable:
+        monkeypatch.setattr(value_gradient, "closed_loop_radius", lambda *args: 0.0)
+
+
+def near_config(**changes):
+    """The acrobot's emrl preset with DHP states out to a scaled norm of 1."""
+    return dataclasses.replace(preset("acrobot", "balance"), value_gradient_near=1.0, **changes)
+
+
+def test_affine_model_recovers_a_linear_system_and_dhp_its_riccati_value(monkeypatch):
     rng = np.random.default_rng(1)
-    config = default_config("acrobot", "balance", critic="value_gradient")
+    config = near_config(quadrature_points=201)
     torque_limit = 5.0
     buffer, a, b, q, r = _linear_system(rng, torque_limit, 400)
     model = AffineModel.fit(buffer, SCALE, torque_limit, angle=1.0)
@@ -90,10 +109,10 @@ def test_affine_model_recovers_a_linear_system_and_dhp_its_riccati_value():
     np.testing.assert_allclose(model.state_slope, a.T, atol=1e-10)  # row k: d x' / d x_k
     np.testing.assert_allclose(model.reward_slope(x, u), -2 * x @ q, atol=1e-10)
 
-    critic = ValueGradientCritic(dataclasses.replace(
-        config, value_gradient_near=1.0, value_gradient_rounds=300, quadrature_points=201,
-        value_gradient_angle=1.0), torque_limit)
-    critic.buffer = buffer
+    guards(monkeypatch)
+    monkeypatch.setattr(value_gradient, "DHP_ROUNDS", 300)
+    critic = ValueGradientCritic(config, torque_limit)
+    critic.buffer.data = buffer
     critic.fit()
     linear = -2 * SCALE[:, None] * _riccati(a, b, q, r, config.gamma ** config.hold)
     # dV/dx = -2Px for V = -x'Px; the greedy u stays within the limits there (|u| <= 2.3),
@@ -109,113 +128,108 @@ def test_affine_model_recovers_a_linear_system_and_dhp_its_riccati_value():
         "ni,ij,nj->n", following, p, following), rtol=1e-4)
 
 
-def test_a_dhp_fit_that_diverges_is_discarded_by_the_growth_bound():
-    config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
-                                 value_gradient_near=1.0, value_gradient_angle=1.0,
-                                 value_gradient_bound=0.0,
-                                 value_gradient_stable=False)  # the growth guard alone
+def _fitted(buffer) -> ValueGradientCritic:
+    critic = ValueGradientCritic(near_config(), 5.0)
+    critic.buffer.data = buffer
+    critic.fit()
+    return critic
+
+
+def test_a_dhp_fit_that_diverges_is_discarded_by_the_growth_guard(monkeypatch):
     rng = np.random.default_rng(5)
     steerable, *_ = _linear_system(rng, 5.0, 400)
     adrift, *_ = _linear_system(rng, 5.0, 400, authority=1e-3)  # the torque cannot hold it
-    kept, strict = (ValueGradientCritic(dataclasses.replace(
-        config, value_gradient_growth=growth), 5.0) for growth in (0.0, 2.0))
-    for critic in (kept, strict):
-        critic.buffer = steerable
-        critic.fit()
-    np.testing.assert_array_equal(strict.field.coefficients, kept.field.coefficients)
-    converged, model = strict.field.coefficients, strict.model
-    for critic in (kept, strict):
-        critic.buffer = adrift
-        critic.fit()
+    guards(monkeypatch, growth=False, bound=False, stable=False)
+    kept = _fitted(steerable)
+    converged = kept.field.coefficients
+    kept.buffer.data = adrift
+    kept.fit()
     assert np.abs(kept.field.coefficients).max() > 1e3 * np.abs(converged).max()
+    monkeypatch.undo()
+    guards(monkeypatch, growth=True, bound=False, stable=False)  # the growth guard alone
+    strict = _fitted(steerable)
+    np.testing.assert_array_equal(strict.field.coefficients, converged)
+    converged, model = strict.field.coefficients, strict.model
+    strict.buffer.data = adrift
+    strict.fit()
     assert strict.field.coefficients is converged and strict.model is model
 
 
-def test_a_dhp_fit_above_the_bound_is_discarded_and_the_last_one_kept():
-    config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
-                                 value_gradient_near=1.0, value_gradient_angle=1.0,
-                                 value_gradient_bound=0.0, value_gradient_stable=False)
-    assert default_config("acrobot", "balance").value_gradient_bound == 1e6
+def test_a_dhp_fit_above_the_bound_is_discarded_and_the_last_one_kept(monkeypatch):
     rng = np.random.default_rng(5)
     steerable, *_ = _linear_system(rng, 5.0, 400)
     other, *_ = _linear_system(rng, 5.0, 400)
-    free = ValueGradientCritic(config, 5.0)
-    free.buffer = steerable
-    free.fit()
+    guards(monkeypatch, growth=False, bound=False, stable=False)
+    free = _fitted(steerable)
     size = np.abs(free.field.coefficients).max()
-    bounded = ValueGradientCritic(dataclasses.replace(config, value_gradient_bound=2 * size), 5.0)
-    bounded.buffer = steerable
-    bounded.fit()
+    monkeypatch.setattr(value_gradient, "BOUND", 2 * size)  # the bound alone
+    bounded = _fitted(steerable)
     np.testing.assert_array_equal(bounded.field.coefficients, free.field.coefficients)
     kept = bounded.field.coefficients
-    tight = dataclasses.replace(bounded.config, value_gradient_bound=0.5 * size)
-    bounded.config = tight
-    bounded.buffer = other
+    monkeypatch.setattr(value_gradient, "BOUND", 0.5 * size)
+    bounded.buffer.data = other
     bounded.fit()
     assert bounded.field.coefficients is kept  # the new fit was as large: over the bound
-    fresh = ValueGradientCritic(tight, 5.0)
-    fresh.buffer = steerable
-    fresh.fit()
-    assert not fresh.ready  # no fit within the bound yet
+    assert not _fitted(steerable).ready  # no fit within the bound yet
 
 
-def test_a_dhp_fit_whose_policy_leaves_the_models_loop_unstable_is_discarded():
-    config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
-                                 value_gradient_near=1.0, value_gradient_angle=1.0,
-                                 value_gradient_growth=0.0, value_gradient_bound=0.0,
-                                 value_gradient_stable=False)  # the stability check alone
+def test_a_dhp_fit_whose_policy_leaves_the_models_loop_unstable_is_discarded(monkeypatch):
+    config = near_config()
     rng = np.random.default_rng(5)
     steerable, a, b, q, r = _linear_system(rng, 5.0, 400)
     adrift, *_ = _linear_system(rng, 5.0, 400, authority=1e-3)  # the torque cannot hold it
-    free, checked = (ValueGradientCritic(dataclasses.replace(
-        config, value_gradient_stable=stable), 5.0) for stable in (False, True))
-    for critic in (free, checked):
-        critic.buffer = steerable
-        critic.fit()
-    np.testing.assert_array_equal(checked.field.coefficients, free.field.coefficients)
+    radius = value_gradient.closed_loop_radius
+    guards(monkeypatch, growth=False, bound=False, stable=False)
+    free = _fitted(steerable)
+    taken = free.field.coefficients
+    free.buffer.data = adrift
+    free.fit()
+    assert free.field.coefficients is not taken  # the unchecked critic takes the new fit
+    monkeypatch.setattr(value_gradient, "closed_loop_radius", radius)  # the check alone
+    checked = _fitted(steerable)
+    np.testing.assert_array_equal(checked.field.coefficients, taken)
     discount = config.gamma ** config.hold
     p = _riccati(a, b, q, r, discount)
     gain = discount * (b @ p @ a) / (r + discount * b @ p @ b)  # u = -gain x holds the loop
     x = steerable[:50, :4]
-    radius = value_gradient.closed_loop_radius
     assert radius(checked.model, x, -x @ gain) < 1.0 < radius(checked.model, x, x @ gain)
     assert radius(checked.model, x, np.full(50, np.nan)) == np.inf
-    kept, taken = checked.field.coefficients, free.field.coefficients
-    for critic in (free, checked):
-        critic.buffer = adrift
-        critic.fit()
-    assert free.field.coefficients is not taken  # the unchecked critic takes the new fit
+    kept = checked.field.coefficients
+    checked.buffer.data = adrift
+    checked.fit()
     assert checked.field.coefficients is kept
 
 
-def test_the_critic_waits_for_near_states_and_the_actor_with_it():
+def test_the_critic_waits_for_near_states_and_the_actor_with_it(monkeypatch):
     # without the stability check: on 50 states this small the soft-max of T = 0.5 is nearly
     # flat, its policy too weak to hold the unstable toy system, so the check discards the fit
-    config = dataclasses.replace(default_config("acrobot", "balance", critic="value_gradient"),
-                                 value_gradient_stable=False)
+    guards(monkeypatch, stable=False)
+    config = preset("acrobot", "balance")
     agent = Agent(config, 5.0)
-    assert agent.nets().keys() == {"actor"} and agent.critic.n_units == 0
+    assert agent.nets().keys() == {"actor"} and agent.critic_units == 0
     assert not agent.critic.ready
     np.testing.assert_array_equal(agent.critic.q(np.zeros((3, 4)), [0.0, 1.0, 2.0]), 0.0)
     rng = np.random.default_rng(2)
     buffer, *_ = _linear_system(rng, 5.0, config.value_gradient_min_states - 1)
     far = buffer.copy()
     far[:, [0, 7]] += 0.2  # away from the upright
-    agent.critic.buffer = np.concatenate([far, buffer])
+    agent.critic.buffer.data = np.concatenate([far, buffer])
     agent.critic.fit()
     assert not agent.critic.ready  # one state short
-    agent.critic.buffer = np.concatenate([agent.critic.buffer, buffer[:1]])
+    agent.critic.buffer.data = np.concatenate([agent.critic.buffer.data, buffer[:1]])
     agent.critic.fit()
     assert agent.critic.ready
 
 
-def test_a_fitted_critic_saves_and_loads_with_the_agent():
-    config = default_config("acrobot", "balance", critic="value_gradient")
+def test_a_fitted_critic_saves_and_loads_with_the_agent(monkeypatch):
+    guards(monkeypatch)
+    config = preset("acrobot", "balance")
     agent = Agent(config, 5.0)
-    agent.critic.buffer, *_ = _linear_system(np.random.default_rng(3), 5.0, 300)
+    agent.critic.buffer.data, *_ = _linear_system(np.random.default_rng(3), 5.0, 300)
     agent.critic.fit()
+    assert agent.critic.ready
     loaded = Agent.from_state_arrays(agent.state_arrays())
-    x = agent.critic.buffer[:20, :4]
+    x = agent.critic.buffer.data[:20, :4]
     u = np.linspace(-5, 5, 20)
     np.testing.assert_array_equal(loaded.critic.q(x, u), agent.critic.q(x, u))
     np.testing.assert_array_equal(loaded.critic.value(x), agent.critic.value(x))
@@ -223,11 +237,12 @@ def test_a_fitted_critic_saves_and_loads_with_the_agent():
 
 
 def test_value_gradient_is_for_the_acrobot_and_learns_between_episodes_only():
-    with pytest.raises(ValueError, match="acrobot only"):
-        default_config("pendulum", "swingup", critic="value_gradient")
-    with pytest.raises(ValueError, match="online_critic=false"):
-        with_overrides(default_config("acrobot", "balance", critic="best"),
-                       {"value_gradient": "true"})
-    config = default_config("acrobot", "balance", critic="value_gradient")
+    with pytest.raises(ValueError, match="value_gradient is for the acrobot"):
+        with_overrides(preset("pendulum", "swingup"), {"critic": "value_gradient"})
+    config = preset("acrobot", "balance")
+    with pytest.raises(ValueError, match="needs online_critic=false"):
+        with_overrides(config, {"online_critic": "true"})
     with pytest.raises(ValueError, match="value_gradient_min_states"):
         with_overrides(config, {"value_gradient_min_states": "0"})
+    with pytest.raises(ValueError, match="between episodes only"):
+        Agent(config, 5.0).critic.step(np.zeros(4), 0.0, 1.0, 0.99, np.zeros(4), None)
