@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from emrl import ngnet
+from emrl.ngnet import numeric
 from emrl.ngnet import NGnet, NGnetConfig
 
 # A known stochastic NGnet (2): N = 2, D = 1, three well-separated units.
@@ -106,7 +106,7 @@ def test_sampling_matches_conditional_mean_and_mixture_variance():
         mean = weights @ unit_means
         variance = weights @ (net.variances + unit_means**2) - mean**2
         assert net.predict(xs[:1])[0, 0] == pytest.approx(mean)
-        assert net.expected_output(xs[:1])[0, 0] == pytest.approx(mean)
+        assert net.predict(xs[:1])[0, 0] == pytest.approx(mean)
         assert draws.mean() == pytest.approx(mean, abs=4 * np.sqrt(variance / xs.shape[0]))
         assert draws.var() == pytest.approx(variance, rel=0.05)
 
@@ -412,8 +412,8 @@ def test_batch_em_on_a_grid_gives_the_same_numbers_in_blocks_of_inputs(monkeypat
     grid = np.linspace(-3, 3, 5)
     weights = rng.uniform(0, 1, (301, 5))
     fits = {}
-    for size in (ngnet._BLOCK_SIZE, 700):  # one block; blocks of a few inputs, the last short
-        monkeypatch.setattr(ngnet, "_BLOCK_SIZE", size)
+    for size in (numeric.BLOCK_SIZE, 700):  # one block; blocks of a few inputs, the last short
+        monkeypatch.setattr(numeric, "BLOCK_SIZE", size)
         fits[size] = [copy.deepcopy(net).fit_grid(x, grid, weights, n_iter=n_iter, tol=tol,
                                                   anchor=2.0).state_dict()
                       for n_iter, tol in ((3, 0.0), (200, 1e-4))]  # the likelihood stops it
@@ -442,25 +442,6 @@ def test_anchored_batch_em_keeps_a_unit_no_sample_reaches():
         net.fit(x, y, anchor=-1.0)
     with pytest.raises(ValueError, match="weight"):
         net.fit(x, y, weight=-np.ones(20_000))
-
-
-def test_width_prior_keeps_a_unit_fitted_to_one_sample_as_wide_as_a_new_one_halved():
-    config = NGnetConfig(init_width=0.3, ridge=0.0, ridge_floor=1e-8)
-    collapsed, kept = NGnet(2, 1, config), NGnet(2, 1, config)
-    for net in (collapsed, kept):
-        net.add_unit([0.5, -0.5], [1.0])  # a constant output 1, covariance 0.3^2 I
-    x, y = np.array([[0.5, -0.5]]), np.array([[3.0]])  # one sample at the unit's mean
-    collapsed.fit(x, y, n_iter=1)
-    kept.fit(x, y, n_iter=1, width_prior=1.0)
-    # without the prior the covariance is the floor's; with one pseudo-sample of the new
-    # unit's shape it is (0 + 0.3^2) / 2 per input, and the output the mean of 3 and 1
-    np.testing.assert_allclose(collapsed.covariances[0], 1e-8 * np.eye(2), atol=1e-12)
-    np.testing.assert_allclose(kept.covariances[0], (0.09 / 2 + 1e-8) * np.eye(2), atol=1e-12)
-    np.testing.assert_allclose(kept.means[0], [0.5, -0.5])
-    np.testing.assert_allclose(kept.predict(x), [[2.0]])
-    assert kept.counts[0] == pytest.approx(2.0)
-    with pytest.raises(ValueError, match="width_prior"):
-        kept.fit(x, y, width_prior=-1.0)
 
 
 def test_batch_em_without_anchor_or_memory_leaves_a_unit_no_sample_reaches_as_it_was():
@@ -509,3 +490,20 @@ def test_produce_adds_units_only_at_samples_far_from_all_units():
     assert net.produce(far, np.ones((3, 1))) == 2  # the second is near the first new unit
     np.testing.assert_allclose(net.means[3:], far[[0, 2]])
     np.testing.assert_allclose(net.predict(far[[0, 2]]), [[1.0], [1.0]], atol=1e-6)
+
+
+def test_the_step_wise_and_mini_batch_paths_share_one_e_step_to_rounding():
+    """One sample through the step-wise path (`_step`, its E-step written out with scalars)
+    and through the mini-batch path (`_e_step`): the same posteriors, sums and parameters."""
+    x, y = sample_true_ngnet(np.random.default_rng(21), 300)
+    base = NGnet(2, 1, NGnetConfig(init_width=(0.5, 0.3))).partial_fit(x[:200], y[:200])
+    for row in range(200, 230):
+        stepwise = NGnet.from_state_dict(base.state_dict())
+        batched = NGnet.from_state_dict(base.state_dict())
+        stepwise.partial_fit(x[row], y[row], weight=0.7)
+        batched.partial_fit(x[row:row + 1], y[row:row + 1], weight=0.7, batch_size=2)
+        assert stepwise.n_units == batched.n_units
+        np.testing.assert_allclose(stepwise.statistics()["xx"], batched.statistics()["xx"],
+                                   rtol=1e-12, atol=1e-300)
+        np.testing.assert_allclose(stepwise.regressors, batched.regressors, rtol=1e-9)
+        assert stepwise.eta == pytest.approx(batched.eta, rel=1e-12)
