@@ -22,15 +22,15 @@ Monte-Carlo V in place of the learned V ("MC V"), and with both ("both true", a 
 The behaviour's noise and the critic's replay share one generator a seed, so variants that
 replay differently learn from different episodes; `--same-episodes` gives the behaviour its
 own, and every variant of a seed learns from the same episodes (compare variants with it).
-The protocol is in emrl/critic_benchmark.py.
+The protocol is in benchmarks/critic_benchmark.py.
 """
 
 import argparse
 
 import numpy as np
 
-from emrl import critic_benchmark as cb
-from emrl.config import parse_overrides
+import critic_benchmark as cb
+from emrl.presets import parse_overrides
 
 
 def main() -> None:

@@ -27,8 +27,7 @@ import suite
 from emrl import agent as agent_module
 from emrl import evaluation, run
 from emrl.agent import Agent, critic_diagnostics
-from emrl.config import parse_overrides, with_overrides
-from emrl.presets import preset
+from emrl.presets import parse_overrides, preset, with_overrides
 from suite import rollout
 
 

@@ -15,9 +15,8 @@ import json
 import pathlib
 
 import suite
-from emrl.config import parse_overrides, with_overrides
 from emrl.fingerprint import fingerprint
-from emrl.presets import preset
+from emrl.presets import parse_overrides, preset, with_overrides
 
 RECORDED = pathlib.Path(__file__).parents[1] / "tests" / "data" / "fingerprints.json"
 

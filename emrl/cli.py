@@ -153,13 +153,13 @@ def _render(args) -> None:
 
 
 def _train(args) -> None:
-    from emrl import config, presets, run
+    from emrl import presets, run
 
     if args.resume and args.overwrite:
         raise ValueError("--resume and --overwrite exclude each other")
     if not args.resume:
-        overrides = config.parse_overrides(args.set)
-        resolved = config.with_overrides(presets.preset(args.domain, args.task, args.preset),
+        overrides = presets.parse_overrides(args.set)
+        resolved = presets.with_overrides(presets.preset(args.domain, args.task, args.preset),
                                          overrides)
         run.prepare_run_folder(args.out, overwrite=args.overwrite)
     from tqdm import tqdm
@@ -195,14 +195,14 @@ def _grid(items: list[str]) -> dict[str, list[str]]:
 
 def _reproduce(args) -> None:
     import suite
-    from emrl import config, reproduce, run
+    from emrl import presets, reproduce, run
 
     if args.address and args.backend != "ray":
         raise ValueError("--address needs --backend ray")
     jobs = reproduce.make_jobs(
         suite.parse_tasks(args.tasks), args.presets.split(","),
         range(args.first_seed, args.first_seed + args.seeds), args.episodes,
-        fixed=config.parse_overrides(args.set), grid=_grid(args.grid))
+        fixed=presets.parse_overrides(args.set), grid=_grid(args.grid))
     run.make_writable_folder(args.out / "runs")
     from tqdm import tqdm
 

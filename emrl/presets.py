@@ -5,12 +5,15 @@
 - `faithful`: the paper's critic (13) on-line at every step with the paper's actor fit
   (20b), (22); it keeps this project's nets, grid and discount caps (docs/presets.md).
 
-A row is one value, a column one preset; `preset(domain, task, name)` reads a column.
+A row is one value, a column one preset; `preset(domain, task, name)` reads a column, and
+`with_overrides` changes single values of it (the command lines' `--set KEY=VALUE`).
 """
 
 from __future__ import annotations
 
-from emrl.config import AgentConfig, NetConfig, NETS
+import dataclasses
+
+from emrl.config import NETS, AgentConfig, NetConfig
 
 COLUMNS = (("pendulum", "swingup", "emrl"), ("pendulum", "swingup", "previous"),
            ("pendulum", "swingup", "faithful"), ("acrobot", "balance", "emrl"),
@@ -105,3 +108,58 @@ def preset(domain: str, task: str, name: str = DEFAULT_PRESET) -> AgentConfig:
         values[net] = NetConfig(**{key.split(".")[1]: row[column] for key, row in TABLE.items()
                                    if key.startswith(net + ".")})
     return AgentConfig(domain=domain, task=task, **values)
+
+
+def _parse_value(text: str, current):
+    """`text` as the type of `current` (bool, int, float, str, or a tuple of floats)."""
+    if isinstance(current, bool):
+        if text.lower() in ("true", "1", "yes"):
+            return True
+        if text.lower() in ("false", "0", "no"):
+            return False
+        raise ValueError(f"expected true or false, got {text!r}")
+    if isinstance(current, tuple):
+        return tuple(float(v) for v in text.split(","))
+    if isinstance(current, int):
+        return int(text)
+    if isinstance(current, float):
+        return float(text)
+    return text
+
+
+def parse_overrides(items: list[str]) -> dict[str, str]:
+    """`KEY=VALUE` strings (the command lines' `--set`) as a dict; a malformed one raises."""
+    overrides = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set takes KEY=VALUE, got {item!r}")
+        overrides[key] = value
+    return overrides
+
+
+def settable_keys() -> list[str]:
+    """Every KEY that `--set` takes: the fields but domain and task, the nets' as net.field."""
+    keys = []
+    for field in dataclasses.fields(AgentConfig):
+        if field.name in NETS:
+            keys += [f"{field.name}.{f.name}" for f in dataclasses.fields(NetConfig)]
+        elif field.name not in ("domain", "task"):
+            keys.append(field.name)
+    return keys
+
+
+def with_overrides(config: AgentConfig, overrides: dict[str, str]) -> AgentConfig:
+    """The config with `key=value` overrides (`critic_net.ridge` reaches into a net)."""
+    values = config.to_dict()
+    for key, text in overrides.items():
+        if key not in settable_keys():
+            raise ValueError(f"unknown config key {key!r} (emrl presets lists them)")
+        head, _, tail = key.partition(".")
+        target, name = (values[head], tail) if tail else (values, head)
+        current = getattr(getattr(config, head), tail) if tail else getattr(config, head)
+        try:
+            target[name] = _parse_value(text, current)
+        except ValueError as error:
+            raise ValueError(f"bad value for {key}: {error}") from None
+    return AgentConfig.from_dict(values)

@@ -82,7 +82,7 @@ class Job:
     def config(self) -> config_lib.AgentConfig:
         """The resolved config of this run."""
         base = presets_lib.preset(self.domain, self.task, self.preset)
-        return config_lib.with_overrides(base, dict(self.overrides))
+        return presets_lib.with_overrides(base, dict(self.overrides))
 
 
 def make_jobs(tasks: Iterable[tuple[str, str]], presets: Iterable[str], seeds: Iterable[int],

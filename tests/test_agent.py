@@ -9,12 +9,11 @@ import suite
 from emrl import agent as agent_module
 from emrl import run
 from emrl.actor import GradientActor, SoftmaxActor
-from emrl.config import with_overrides
-from emrl.presets import preset
 from emrl.critics import action_gradient, make_critic
 from emrl.critics.common import lambda_returns
 from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
+from emrl.presets import preset, with_overrides
 from suite import rollout
 from suite.common import wrap_angle
 

@@ -3,7 +3,7 @@
 import numpy as np
 
 import suite
-from emrl import critic_benchmark as cb
+import critic_benchmark as cb
 from emrl import run
 from suite import controllers
 

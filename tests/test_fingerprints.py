@@ -10,9 +10,8 @@ import pathlib
 
 import pytest
 
-from emrl.config import with_overrides
 from emrl.fingerprint import fingerprint
-from emrl.presets import preset
+from emrl.presets import preset, with_overrides
 
 DATA = json.loads((pathlib.Path(__file__).parent / "data" / "fingerprints.json").read_text())
 

@@ -6,8 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from emrl.ngnet import numeric
-from emrl.ngnet import NGnet, NGnetConfig
+from emrl.ngnet import NGnet, NGnetConfig, numeric
 
 # A known stochastic NGnet (2): N = 2, D = 1, three well-separated units.
 TRUE_MEANS = np.array([[-2.0, 0.0], [2.0, 1.0], [0.0, -2.5]])

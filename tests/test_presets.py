@@ -11,9 +11,10 @@ import pathlib
 import pytest
 
 from emrl import presets
-from emrl.config import NETS, settable_keys, with_overrides
+from emrl.config import NETS
 from emrl.critics import value_gradient
 from emrl.ngnet import NGnetConfig
+from emrl.presets import settable_keys, with_overrides
 
 OLD = json.loads((pathlib.Path(__file__).parent / "data" / "default_configs.json").read_text())
 RENAMED = {"buffer_size": "advantage_buffer"}

@@ -9,8 +9,16 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critics.common import (NetInputs, TransitionBuffer, joined_steps, lambda_returns,
-                                 load_net, lower_ridge, net_arrays, predict)
+from emrl.critics.common import (
+    NetInputs,
+    TransitionBuffer,
+    joined_steps,
+    lambda_returns,
+    load_net,
+    lower_ridge,
+    net_arrays,
+    predict,
+)
 from emrl.ngnet import NGnet
 
 

@@ -11,8 +11,15 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critics.common import (NetInputs, TransitionBuffer, joined_steps, load_net,
-                                 lower_ridge, net_arrays, predict)
+from emrl.critics.common import (
+    NetInputs,
+    TransitionBuffer,
+    joined_steps,
+    load_net,
+    lower_ridge,
+    net_arrays,
+    predict,
+)
 from emrl.critics.value import ValueNet
 from emrl.ngnet import NGnet
 

@@ -12,8 +12,14 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critics.common import (NetInputs, TransitionBuffer, joined_steps, load_net,
-                                 lower_ridge, net_arrays)
+from emrl.critics.common import (
+    NetInputs,
+    TransitionBuffer,
+    joined_steps,
+    load_net,
+    lower_ridge,
+    net_arrays,
+)
 from emrl.critics.value import ValueNet
 from emrl.ngnet import NGnet
 from suite.common import wrap_angle

@@ -24,9 +24,9 @@ import dataclasses
 import numpy as np
 
 import suite
-from emrl.config import AgentConfig, with_overrides
+from emrl.config import AgentConfig
 from emrl.critics import Critic, make_critic
-from emrl.presets import preset
+from emrl.presets import preset, with_overrides
 from emrl.run import run_episode
 from suite import controllers, rollout
 
