@@ -3,7 +3,7 @@
 - `emrl`: this project's learner, the soft-max actor (14) with the measured critic.
 - `previous`: the paper's previous method, the Q-gradient actor, with the same critic.
 - `faithful`: the paper's critic (13) on-line at every step with the paper's actor fit
-  (20b), (22); it keeps this project's nets, grid and discount caps (docs/presets.md).
+  (20b), (22); it keeps this project's nets, grid and discount caps (README, Presets).
 
 A row is one value, a column one preset; `preset(domain, task, name)` reads a column, and
 `with_overrides` changes single values of it (the command lines' `--set KEY=VALUE`).

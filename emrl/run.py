@@ -40,7 +40,7 @@ MAP_AXES = {
     "acrobot": ((0, -0.6, 0.6, "shoulder angle q1 (rad, from upright)"),
                 (1, -1.2, 1.2, "elbow angle q2 (rad), velocities 0")),
 }
-AGENT_FORMAT_VERSION = 1
+AGENT_FORMAT_VERSION = 2  # 2: the config of presets and critic kinds
 AGENT_KIND = "emrl.agent"
 
 

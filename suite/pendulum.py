@@ -15,7 +15,7 @@ _DEFAULT_TIME_LIMIT = 7.0  # seconds, the paper's episode length
 # hanging, 0.08 at |q| = 2.2 rad; with nu1 = 1 it is 5e-5 hanging: no slope to follow), and
 # is sharp enough at the top that leaning 0.2 rad off the upright costs 2% of the reward (1%
 # with nu1 = 4, too little for the critic to see: policies then held the pole 0.23 rad off;
-# with 2 they still do so in the dips after they are solved, see docs/findings.md).
+# with 2 they still do so in the dips after they are solved, see docs/decisions/09-reward-width.md).
 _DEFAULT_NU1 = 2.0
 _DEFAULT_NU2 = 40.0
 # "Released from the vicinity of the upright position": q ~ U(-0.3, 0.3) rad, still.

@@ -1,27 +1,16 @@
 """Each shipped preset learns exactly as it did when the fingerprints were recorded.
 
 `tests/data/fingerprints.json` holds, per configuration, every net's unit count and sums and
-the critic's arrays' sums after a short run of seed 3 (`emrl.fingerprint`); a refactoring
-must reproduce them to the last digit. `python benchmarks/fingerprint.py` prints them.
+the critic's arrays' sums after a short run of seed 3 (`benchmarks/fingerprint.py`, which
+prints them); a refactoring must reproduce them to the last digit.
 """
 
 import json
-import pathlib
 
 import pytest
+from fingerprint import RECORDED, config_of, fingerprint  # benchmarks/fingerprint.py
 
-from emrl.fingerprint import fingerprint
-from emrl.presets import preset, with_overrides
-
-DATA = json.loads((pathlib.Path(__file__).parent / "data" / "fingerprints.json").read_text())
-
-
-def config_of(key: str):
-    """The config a key names: DOMAIN/TASK/PRESET, then +KEY=VALUE overrides."""
-    name, *overrides = key.split("+")
-    domain, task, preset_name = name.split("/")
-    return with_overrides(preset(domain, task, preset_name),
-                          dict(item.split("=") for item in overrides))
+DATA = json.loads(RECORDED.read_text())
 
 
 @pytest.mark.parametrize("key", sorted(DATA))
@@ -29,3 +18,11 @@ def test_a_short_run_matches_its_recorded_fingerprint(key):
     recorded = DATA[key]
     assert fingerprint(config_of(key), recorded["seed"], recorded["episodes"]) == \
         recorded["fingerprint"]
+
+
+def test_a_changed_value_changes_the_fingerprint():
+    key = "pendulum/swingup/emrl"
+    recorded = DATA[key]
+    changed = config_of(key + "+temperature=0.16")
+    assert fingerprint(changed, recorded["seed"], 3) != fingerprint(config_of(key),
+                                                                    recorded["seed"], 3)
