@@ -3,8 +3,7 @@
     python benchmarks/scaling.py [--seeds 10] [--episodes 10] [--workers 2] [--repeats 2]
                                  [--backend local]
 
-Each measurement trains the same seeds (pendulum swing-up, soft-max actor, the default
-critic) into a fresh temporary folder. The two measurements alternate, `--repeats` times
+Each measurement trains the same seeds (pendulum swing-up, the emrl preset) into a fresh temporary folder. The two measurements alternate, `--repeats` times
 each, in the order 1, K, K, 1, 1, K, ... so that a machine slowing down or speeding up
 steadily during the run (this one is shared) weighs on both alike; the speed-up is the
 ratio of the summed wall times, each pair's ratio printed too. The per-run results of
@@ -40,7 +39,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.repeats < 1 or args.workers < 2 or args.seeds < 1 or args.episodes < 1:
         parser.error("--repeats, --seeds and --episodes must be >= 1, --workers >= 2")
-    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["softmax"], ["best"],
+    jobs = reproduce.make_jobs([("pendulum", "swingup")], ["emrl"],
                                range(args.seeds), args.episodes)
     seconds = {1: [], args.workers: []}
     per_run = []
