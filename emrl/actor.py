@@ -5,13 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critics import (
-    Critic,
-    action_gradient,
-    q_grid,
-    quadrature_grid,
-    softmax_policy,
-)
+from emrl.critics import Critic, action_gradient, q_grid, quadrature_grid, softmax_policy
 from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 

@@ -8,12 +8,7 @@ import pytest
 from emrl.agent import Agent
 from emrl.critics import value_gradient
 from emrl.critics.common import NetInputs
-from emrl.critics.value_gradient import (
-    AffineModel,
-    LinearField,
-    Quadratic,
-    ValueGradientCritic,
-)
+from emrl.critics.value_gradient import AffineModel, LinearField, Quadratic, ValueGradientCritic
 from emrl.presets import preset, with_overrides
 
 SCALE = np.array([0.3, 0.6, 2.0, 4.0])

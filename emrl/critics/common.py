@@ -63,6 +63,49 @@ class NetInputs:
         return tuple(float(w) for w in widths[:-1])
 
 
+class NGnetCritic:
+    """What the NGnet critic kinds share: their config, inputs, buffer and episode count, the
+    start of their replay, and their files. A kind adds its nets (`nets`, `_restore`), `q`,
+    `step` and the rest of `replay`."""
+
+    ready = True  # Q is there from the start (0 while a net has no units)
+
+    def __init__(self, config: AgentConfig, torque_limit: float):
+        self.config = config
+        self.inputs = NetInputs(config, torque_limit)
+        self.buffer = TransitionBuffer(len(config.state_scale), config.buffer_size)
+        self.episodes = 0  # episodes replayed so far (`late_ridge`)
+
+    def nets(self) -> dict[str, NGnet]:
+        """The critic's nets by name, critic_net's first."""
+        raise NotImplementedError
+
+    def _restore(self, name: str, net: NGnet) -> None:
+        """Puts the saved net `name` in its place."""
+        raise NotImplementedError
+
+    def _begin_replay(self, episodes: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        """Counts the episode, lowers critic_net's ridge when due, adds the episode's
+        transitions to the buffer; returns its steps (`joined_steps`)."""
+        self.episodes += 1
+        lower_ridge(next(iter(self.nets().values())), self.config, self.episodes)
+        steps = joined_steps(episodes, self.config)
+        self.buffer.extend(steps)
+        return steps
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """The nets, the buffer and the episode count, for agent.npz."""
+        return {**net_arrays(self.nets()), "critic_buffer": self.buffer.data,
+                "critic_episodes": np.array(self.episodes)}
+
+    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        """Inverse of `state_arrays`."""
+        for name in self.nets():
+            self._restore(name, load_net(arrays, name))
+        self.buffer.data = np.array(arrays["critic_buffer"], dtype=float)
+        self.episodes = int(arrays["critic_episodes"])
+
+
 def predict(net: NGnet, inputs: np.ndarray) -> np.ndarray:
     """A one-output net's prediction (T,); 0 while it has no units."""
     return net.predict(inputs)[:, 0] if net.n_units else np.zeros(inputs.shape[0])

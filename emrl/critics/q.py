@@ -9,31 +9,18 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critics.common import (
-    NetInputs,
-    TransitionBuffer,
-    joined_steps,
-    lambda_returns,
-    load_net,
-    lower_ridge,
-    net_arrays,
-    predict,
-)
+from emrl.critics.common import NGnetCritic, lambda_returns, predict
 from emrl.ngnet import NGnet
 
 
-class QCritic:
+class QCritic(NGnetCritic):
     """Q(x, u) as one NGnet on the scaled (x, u)."""
 
     has_value = False
-    ready = True
 
     def __init__(self, config: AgentConfig, torque_limit: float):
-        self.config = config
-        self.inputs = NetInputs(config, torque_limit)
+        super().__init__(config, torque_limit)
         self.q_net = NGnet(self.inputs.features.dim + 1, 1, config.ngnet("critic_net"))
-        self.buffer = TransitionBuffer(len(config.state_scale), config.buffer_size)
-        self.episodes = 0  # episodes replayed so far (`late_ridge`)
 
     def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Q(x, u) for states (T, S) and actions (T,) -> (T,)."""
@@ -58,10 +45,7 @@ class QCritic:
         """The episode joins the buffer; `replay_sweeps` shuffled passes toward
         lambda-returns over its decision steps (cut where a trajectory ends)."""
         cfg = self.config
-        self.episodes += 1
-        lower_ridge(self.q_net, cfg, self.episodes)
-        steps = joined_steps(episodes, cfg)
-        self.buffer.extend(steps)
+        steps = self._begin_replay(episodes)
         trace_lambda = np.where(steps["cut"], 0.0, cfg.trace_lambda)
         for _ in range(cfg.replay_sweeps):
             bootstrap = self.q(steps["next_states"], omega(steps["next_states"]))
@@ -74,13 +58,5 @@ class QCritic:
         """The critic's net by name."""
         return {"critic_q": self.q_net}
 
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        """The net, the buffer and the episode count, for agent.npz."""
-        return {**net_arrays(self.nets()), "critic_buffer": self.buffer.data,
-                "critic_episodes": np.array(self.episodes)}
-
-    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        """Inverse of `state_arrays`."""
-        self.q_net = load_net(arrays, "critic_q")
-        self.buffer.data = np.array(arrays["critic_buffer"], dtype=float)
-        self.episodes = int(arrays["critic_episodes"])
+    def _restore(self, name: str, net: NGnet) -> None:
+        self.q_net = net

@@ -11,32 +11,20 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critics.common import (
-    NetInputs,
-    TransitionBuffer,
-    joined_steps,
-    load_net,
-    lower_ridge,
-    net_arrays,
-    predict,
-)
+from emrl.critics.common import NGnetCritic, predict
 from emrl.critics.value import ValueNet
 from emrl.ngnet import NGnet
 
 
-class AdvantageCritic:
+class AdvantageCritic(NGnetCritic):
     """V(x) + A(x, u); A takes critic_net's values."""
 
     has_value = True
-    ready = True
 
     def __init__(self, config: AgentConfig, torque_limit: float):
-        self.config = config
-        self.inputs = NetInputs(config, torque_limit)
+        super().__init__(config, torque_limit)
         self.v = ValueNet(config, self.inputs)
         self.a_net = NGnet(self.inputs.features.dim + 1, 1, config.ngnet("critic_net"))
-        self.buffer = TransitionBuffer(len(config.state_scale), config.buffer_size)
-        self.episodes = 0
 
     def value(self, states: np.ndarray) -> np.ndarray:
         """V(x), (T,)."""
@@ -59,10 +47,7 @@ class AdvantageCritic:
         """The episode joins the buffer; `replay_sweeps` rounds of a pass of V over the
         episode and one of A over the buffer; then V's `value_replay` buffer passes."""
         cfg = self.config
-        self.episodes += 1
-        lower_ridge(self.v.net, cfg, self.episodes)
-        steps = joined_steps(episodes, cfg)
-        self.buffer.extend(steps)
+        steps = self._begin_replay(episodes)
         states, actions, rewards, discounts, next_states = self.buffer.columns()
         inputs = self.inputs(states, actions)
         for _ in range(cfg.replay_sweeps):
@@ -77,13 +62,8 @@ class AdvantageCritic:
         """The critic's nets by name."""
         return {"critic_v": self.v.net, "critic_a": self.a_net}
 
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        """The nets, the buffer and the episode count, for agent.npz."""
-        return {**net_arrays(self.nets()), "critic_buffer": self.buffer.data,
-                "critic_episodes": np.array(self.episodes)}
-
-    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        """Inverse of `state_arrays`."""
-        self.v.net, self.a_net = load_net(arrays, "critic_v"), load_net(arrays, "critic_a")
-        self.buffer.data = np.array(arrays["critic_buffer"], dtype=float)
-        self.episodes = int(arrays["critic_episodes"])
+    def _restore(self, name: str, net: NGnet) -> None:
+        if name == "critic_v":
+            self.v.net = net
+        else:
+            self.a_net = net

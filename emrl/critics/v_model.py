@@ -12,28 +12,19 @@ from __future__ import annotations
 import numpy as np
 
 from emrl.config import AgentConfig
-from emrl.critics.common import (
-    NetInputs,
-    TransitionBuffer,
-    joined_steps,
-    load_net,
-    lower_ridge,
-    net_arrays,
-)
+from emrl.critics.common import NGnetCritic
 from emrl.critics.value import ValueNet
 from emrl.ngnet import NGnet
 from suite.common import wrap_angle
 
 
-class ModelCritic:
+class ModelCritic(NGnetCritic):
     """V(x) and a model of the held action's outcome."""
 
     has_value = True
-    ready = True
 
     def __init__(self, config: AgentConfig, torque_limit: float):
-        self.config = config
-        self.inputs = NetInputs(config, torque_limit)
+        super().__init__(config, torque_limit)
         self.v = ValueNet(config, self.inputs)
         widths = None
         if config.model_action_width:  # the state's widths, then u's
@@ -41,8 +32,6 @@ class ModelCritic:
                 float(config.model_action_width),)
         self.model_net = NGnet(self.inputs.features.dim + 1, len(config.state_scale) + 1,
                                config.ngnet("model_net", init_width=widths))
-        self.buffer = TransitionBuffer(len(config.state_scale), config.buffer_size)
-        self.episodes = 0
 
     def value(self, states: np.ndarray) -> np.ndarray:
         """V(x), (T,)."""
@@ -85,10 +74,7 @@ class ModelCritic:
         (`replay_sweeps` of them) and of the model over the buffer (`model_sweeps`, or as
         many as cover `model_samples`); then V's `value_replay` buffer passes."""
         cfg = self.config
-        self.episodes += 1
-        lower_ridge(self.v.net, cfg, self.episodes)
-        steps = joined_steps(episodes, cfg)
-        self.buffer.extend(steps)
+        steps = self._begin_replay(episodes)
         states, actions, rewards, _, next_states = self.buffer.columns()
         inputs = self.inputs(states, actions)
         outcomes = self._outcomes(states, next_states, rewards)
@@ -106,14 +92,8 @@ class ModelCritic:
         """The critic's nets by name."""
         return {"critic_v": self.v.net, "critic_model": self.model_net}
 
-    def state_arrays(self) -> dict[str, np.ndarray]:
-        """The nets, the buffer and the episode count, for agent.npz."""
-        return {**net_arrays(self.nets()), "critic_buffer": self.buffer.data,
-                "critic_episodes": np.array(self.episodes)}
-
-    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
-        """Inverse of `state_arrays`."""
-        self.v.net = load_net(arrays, "critic_v")
-        self.model_net = load_net(arrays, "critic_model")
-        self.buffer.data = np.array(arrays["critic_buffer"], dtype=float)
-        self.episodes = int(arrays["critic_episodes"])
+    def _restore(self, name: str, net: NGnet) -> None:
+        if name == "critic_v":
+            self.v.net = net
+        else:
+            self.model_net = net
