@@ -13,7 +13,7 @@ more than `GROWTH` times over `GROWTH_ROUNDS` rounds), where it ends above `BOUN
 own soft-max policy, fitted affine at those states, leaves the model's linear closed loop
 unstable. Q's differences along u are the field's integral along the model's line of
 outcomes, which is all the soft-max sees. Why and how it was measured:
-docs/decisions/value-gradient-critic.md.
+docs/decisions/27-value-gradient-critic.md and 28-dhp-guards.md.
 """
 
 from __future__ import annotations
