@@ -1,6 +1,8 @@
-"""The wheel ships the MJCF models: a regular install, outside the source tree, loads every task."""
+"""The wheel ships every package and the MJCF models: a regular install, outside the source
+tree, loads every task and builds the agent of every preset."""
 
 import pathlib
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -13,8 +15,13 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 @pytest.mark.wheel
 def test_wheel_install_loads_every_task(tmp_path):
+    # Built from a copy of the sources: a build/ folder left in the checkout would let a
+    # package missing from pyproject.toml into the wheel.
+    source = tmp_path / "source"
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
+        "build", "dist", ".git", ".venv", "runs", "videos", "*.egg-info", "__pycache__"))
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
-                    str(tmp_path / "dist"), str(ROOT)], check=True)
+                    str(tmp_path / "dist"), str(source)], check=True)
     wheel, = (tmp_path / "dist").glob("emrl-*.whl")
     target = tmp_path / "venv"
     venv.create(target, with_pip=True)
@@ -34,6 +41,10 @@ def test_wheel_install_loads_every_task(tmp_path):
         "    env.reset()\n"
         "    env.step([0.0])\n"
         "    print(domain, task)\n"
+        "from emrl import presets\n"
+        "from emrl.agent import Agent\n"
+        "for domain, task, name in presets.COLUMNS:\n"
+        "    Agent(presets.preset(domain, task, name), 5.0)\n"
     )
     result = subprocess.run([python, "-c", script], cwd=tmp_path, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
