@@ -143,9 +143,9 @@ def _shown(value) -> str:
 
 
 def _render(args) -> None:
-    from emrl import media
+    from suite import rendering
 
-    paths = media.render_policy(args.domain, args.task, policy=args.policy, init=args.init,
+    paths = rendering.render_policy(args.domain, args.task, policy=args.policy, init=args.init,
                                 seed=args.seed, video=args.video, strobe=args.strobe,
                                 plot=args.plot)
     for path in paths:

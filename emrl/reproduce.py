@@ -396,7 +396,7 @@ def write_curves(jobs: list[Job], runs: dict[str, list[dict]], out: pathlib.Path
 def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathlib.Path
                   ) -> dict[str, list[pathlib.Path]]:
     """The paper's figures and MP4s from the median seed of each task's first group."""
-    from emrl import media
+    from suite import rendering
 
     figures = {}
     for domain, task in dict.fromkeys((job.domain, job.task) for job in jobs):
@@ -408,7 +408,7 @@ def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathl
         plot = {"pendulum": "timeseries", "acrobot": "fig4"}.get(domain, "timeseries")
         title = (f"{domain}.{task}, preset {job.preset}, seed {job.seed} (median), after "
                  f"{len(runs[job.name])} episodes, return {trajectory.episode_return:.1f}")
-        figures[job.name] = media.write_media(
+        figures[job.name] = rendering.write_media(
             env, trajectory, domain, title, video=videos / f"{domain}-{task}.mp4",
             strobe=videos / f"{figure}-{domain}-strip.png",
             plot=videos / f"{plot}-{domain}-{task}.png")

@@ -367,13 +367,14 @@ def value_policy_slice(agent: Agent, domain: str,
 def write_run_media(out: pathlib.Path, agent: Agent, rows: list[dict]) -> list[pathlib.Path]:
     """The learned policy's video, stroboscopes and time series, the learning curve, and the
     value and policy maps."""
-    from emrl import media, plots
+    from emrl import plots
+    from suite import rendering
 
     cfg = agent.config
     env, trajectory = policy_trajectory(agent, cfg.domain, cfg.task)
     title = (f"{cfg.domain}.{cfg.task}, {cfg.actor} actor after {len(rows)} episodes, "
              f"return {trajectory.episode_return:.1f}")
-    written = media.write_media(env, trajectory, cfg.domain, title, video=out / "policy.mp4",
+    written = rendering.write_media(env, trajectory, cfg.domain, title, video=out / "policy.mp4",
                                 strobe=out / "strobe.png", plot=out / "timeseries.png")
     written.append(plots.learning_curve(rows, out / "learning_curve.png", title=f"{cfg.domain}."
                                         f"{cfg.task}, {cfg.actor} actor, {cfg.critic} critic"))

@@ -1,4 +1,4 @@
-"""Headless rendering: MP4 videos, stroboscope pictures and time-series plots."""
+"""Headless rendering: MP4 videos, stroboscope pictures and time-series plots of an episode."""
 
 import os
 import pathlib
@@ -13,7 +13,8 @@ import numpy as np  # noqa: E402
 
 from suite._gl import HELP, RenderingError  # noqa: E402
 from suite.common import wrap_angle  # noqa: E402
-from suite.rollout import Trajectory  # noqa: E402
+from suite import controllers  # noqa: E402
+from suite.rollout import Trajectory, rollout  # noqa: E402
 
 _CAMERA = "front"
 _HEIGHT, _WIDTH = 480, 640  # even sizes give yuv420p video
@@ -148,3 +149,53 @@ def write_time_series(trajectory: Trajectory, path, joint_names, title: str = ""
     if title:
         ax_angle.set_title(title, fontsize="medium")  # a run's title fits the figure's width
     return save_figure(figure, path)
+
+
+# ----------------------------------------------------------------- an episode's media
+_JOINT_NAMES = {"pendulum": ("q",), "acrobot": ("q1 (shoulder)", "q2 (elbow)")}
+_STRIP_INTERVAL = {"pendulum": 0.25, "acrobot": 0.5}
+
+
+def ghosts_path(strobe: pathlib.Path) -> pathlib.Path:
+    """The multi-exposure picture written beside the time strip `strobe`."""
+    return strobe.with_name(strobe.stem + "-ghosts" + strobe.suffix)
+
+
+def write_media(env, trajectory: Trajectory, domain: str, title: str,
+                video=None, strobe=None, plot=None) -> list[pathlib.Path]:
+    """Writes whichever of video, stroboscopes (both styles) and plot are given a path."""
+    for path in (video, strobe, plot):
+        if path is not None:
+            pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
+    written = []
+    if video is not None:
+        written.append(write_video(env.physics, trajectory, video))
+    if strobe is not None:
+        strobe = pathlib.Path(strobe)
+        written.append(write_strip(env.physics, trajectory, strobe,
+                                             interval=_STRIP_INTERVAL[domain], title=title))
+        written.append(write_ghosts(env.physics, trajectory, ghosts_path(strobe)))
+    if plot is not None:
+        written.append(write_time_series(trajectory, plot, _JOINT_NAMES[domain],
+                                                   title=title))
+    return written
+
+
+def render_policy(domain: str, task: str, policy: str = "reference", init: str | None = None,
+                  seed: int = 0, video=None, strobe=None, plot=None) -> list[pathlib.Path]:
+    """Runs a suite policy ("reference" or "zero") for one episode and writes its media."""
+    if video is None and strobe is None and plot is None:
+        raise ValueError("nothing to write: give at least one of --video, --strobe, --plot")
+    import suite  # the package's tasks; suite/__init__ does not import this module
+
+    task_kwargs = {"random": np.random.RandomState(seed)}
+    if init is not None:
+        task_kwargs["init"] = init
+    try:
+        env = suite.load(domain, task, task_kwargs=task_kwargs)
+    except TypeError as error:
+        raise ValueError(f"{domain}.{task} does not take that option ({error})") from None
+    make_policy = controllers.reference_policy if policy == "reference" else controllers.zero_policy
+    trajectory = rollout(env, make_policy(env))
+    title = f"{domain}.{task}, {policy} policy, return {trajectory.episode_return:.1f}"
+    return write_media(env, trajectory, domain, title, video, strobe, plot)

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from emrl import cli, media, reproduce, run
+from emrl import cli, reproduce, run
+from suite import rendering
 from suite import pendulum
 
 TOKENS = ["tasks", "render", "train", "evaluate", "reproduce", "--tasks", "--presets", "--grid",
@@ -23,7 +24,7 @@ def test_random_argv_never_raises(seed, monkeypatch, tmp_path, capsys):
     monkeypatch.setattr(run, "train", lambda *args, **kwargs: [])
     monkeypatch.setattr(run, "resume", lambda *args, **kwargs: [])
     monkeypatch.setattr(run, "evaluate_run", lambda *args, **kwargs: {})
-    monkeypatch.setattr(media, "render_policy", lambda *args, **kwargs: [])
+    monkeypatch.setattr(rendering, "render_policy", lambda *args, **kwargs: [])
     monkeypatch.setattr(reproduce, "reproduce", lambda *args, **kwargs: {"groups": []})
     rng = np.random.default_rng(seed)
     for _ in range(80):
