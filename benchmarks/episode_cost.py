@@ -25,7 +25,8 @@ from threadpoolctl import threadpool_limits
 
 import suite
 from emrl import agent as agent_module
-from emrl import evaluation, run
+from emrl import run
+from suite import evaluation
 from emrl.agent import Agent, critic_diagnostics
 from emrl.presets import parse_overrides, preset, with_overrides
 from suite import rollout

@@ -437,7 +437,7 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
              f"{summary['machine']['platform']}, {summary['machine']['cpus']} CPUs; versions "
              + ", ".join(f"{k} {v}" for k, v in summary["versions"].items()) + ".", "",
              "Episodes to success (first episode after which the deterministic actor is "
-             "solved, as defined in `emrl/evaluation.py`); \"never\" = not within the budget, "
+             "solved, as defined in `suite/evaluation.py`); \"never\" = not within the budget, "
              "and a median or quartile that falls on an unsolved seed is \"never\" too; the "
              "sum counts an unsolved seed as the budget + 1. Paper: Yoshimoto, Ishii & Sato "
              "(2000).", "",

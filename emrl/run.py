@@ -20,10 +20,10 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import suite
-from emrl import evaluation, npzfile
+from emrl import npzfile
 from emrl.agent import Agent, Episode
 from emrl.config import AgentConfig
-from suite import rollout
+from suite import evaluation, rollout
 
 PROGRESS_FIELDS = (
     "episode", "train_return", "solved", "success_fraction", "hanging_success",
@@ -281,7 +281,7 @@ def make_writable_folder(folder: pathlib.Path) -> None:
 
 
 def evaluate_run(path) -> dict[str, float]:
-    """The success figures of a saved agent's deterministic actor (see emrl.evaluation)."""
+    """The success figures of a saved agent's deterministic actor (see suite.evaluation)."""
     loaded = load_agent(path)
     cfg = loaded.config
     env = suite.load(cfg.domain, cfg.task)
@@ -318,7 +318,7 @@ def _number(text: str):
 
 
 def episodes_to_success(rows: list[dict]) -> int | None:
-    """The first episode after which the policy is solved (see emrl.evaluation), or None."""
+    """The first episode after which the policy is solved (see suite.evaluation), or None."""
     for row in rows:
         if row["solved"]:
             return int(row["episode"])

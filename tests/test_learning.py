@@ -1,7 +1,7 @@
 """The learned return: each task's emrl preset solves most of a few seeds within a budget.
 
 A seed is solved after an episode when its deterministic actor passes the task's success
-rule (`emrl/evaluation.py`). A quantile over seeds, not one seed's curve, is asserted: a run
+rule (`suite/evaluation.py`). A quantile over seeds, not one seed's curve, is asserted: a run
 that dips for an episode or two (both tasks do, now and then) does not fail the test, while a
 learner that stops learning does. Measured with `emrl reproduce --seeds 4 --first-seed 0
 --tasks pendulum/swingup --presets emrl --episodes 30 --no-figures` (solved after episodes

@@ -1,4 +1,4 @@
-"""Success, defined once: how a deterministic policy is judged after each episode.
+"""Success, defined once for every learner: how a deterministic policy is judged on a task.
 
 Pendulum swing-up: rollouts of 7 s from hanging still and from 30 fixed initial states,
 q ~ U(-pi, pi), qdot ~ U(-2, 2) rad/s (seed 20001213). A rollout succeeds if |q| <= 0.2 rad
