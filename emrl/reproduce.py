@@ -396,14 +396,15 @@ def write_curves(jobs: list[Job], runs: dict[str, list[dict]], out: pathlib.Path
 def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathlib.Path
                   ) -> dict[str, list[pathlib.Path]]:
     """The paper's figures and MP4s from the median seed of each task's first group."""
-    from suite import rendering
+    from suite import evaluation, rendering
 
     figures = {}
     for domain, task in dict.fromkeys((job.domain, job.task) for job in jobs):
         group = next(g for g in groups_of(jobs) if (g[0].domain, g[0].task) == (domain, task))
         job = representative(group, runs)
         loaded = run.load_agent(root / job.name)
-        env, trajectory = run.policy_trajectory(loaded.agent, domain, task)
+        env, trajectory = evaluation.first_start_episode(domain, task,
+                                                         loaded.agent.deterministic_policy)
         figure = {"pendulum": "fig1", "acrobot": "fig3"}.get(domain, domain)
         plot = {"pendulum": "timeseries", "acrobot": "fig4"}.get(domain, "timeseries")
         title = (f"{domain}.{task}, preset {job.preset}, seed {job.seed} (median), after "

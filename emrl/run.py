@@ -325,31 +325,6 @@ def episodes_to_success(rows: list[dict]) -> int | None:
     return None
 
 
-def policy_trajectory(agent: Agent, domain: str, task: str) -> tuple:
-    """The deterministic policy's episode from hanging still (pendulum) or the first start."""
-    task_kwargs = {"init": "bottom"} if domain == "pendulum" else {}
-    env = suite.load(domain, task, task_kwargs=task_kwargs)
-    if domain == "acrobot":
-        qpos, qvel = evaluation.initial_states(env, domain)
-        env.task.initial_angle = 0.0  # reset to upright, then place at the first start
-        env.reset()
-        env.physics.set_state_angles(qpos[0], qvel[0])
-        trajectory = _rollout_from_current(env, agent)
-    else:
-        trajectory = rollout.rollout(
-            env, lambda obs: agent.deterministic_policy(observation_vector(obs)[None])[0])
-    return env, trajectory
-
-
-def _rollout_from_current(env, agent: Agent) -> rollout.Trajectory:
-    physics = env.physics
-    out = rollout.batch_rollout(env, agent.deterministic_policy, physics.data.qpos[None].copy(),
-                                physics.data.qvel[None].copy(), rollout.episode_steps(env))
-    times = np.arange(out["qpos"].shape[1]) * env.control_timestep()
-    return rollout.Trajectory(times, out["qpos"][0], out["qvel"][0], out["actions"][0],
-                              out["rewards"][0])
-
-
 def value_policy_slice(agent: Agent, domain: str,
                        points: int = 101) -> tuple[np.ndarray, ...]:
     """The critic's value and the deterministic torque on the slice MAP_AXES[domain]:
@@ -371,7 +346,8 @@ def write_run_media(out: pathlib.Path, agent: Agent, rows: list[dict]) -> list[p
     from suite import rendering
 
     cfg = agent.config
-    env, trajectory = policy_trajectory(agent, cfg.domain, cfg.task)
+    env, trajectory = evaluation.first_start_episode(cfg.domain, cfg.task,
+                                                     agent.deterministic_policy)
     title = (f"{cfg.domain}.{cfg.task}, {cfg.actor} actor after {len(rows)} episodes, "
              f"return {trajectory.episode_return:.1f}")
     written = rendering.write_media(env, trajectory, cfg.domain, title, video=out / "policy.mp4",

@@ -19,6 +19,8 @@ import numpy as np
 from suite import rollout
 from suite.common import wrap_angle
 
+Policy = Callable[[np.ndarray], np.ndarray]  # observation vectors (T, S) -> actions (T, 1)
+
 EVALUATION_SEED = 20001213
 N_STATES = 30
 FINAL_SECONDS = 2.0
@@ -85,3 +87,25 @@ def evaluate(env, domain: str, policy: Callable[[np.ndarray], np.ndarray]) -> Ev
                           swingup, float(returns[1:].mean()))
     return Evaluation(float(success.mean()), True, float(returns[0]), np.nan,
                       float(returns.mean()))
+
+
+def first_start_episode(domain: str, task: str, policy: Policy) -> tuple:
+    """The environment and `policy`'s episode from the first evaluation start: hanging still
+    (pendulum) or the first of the 30 (acrobot); what a run's video and figures show."""
+    import suite  # the package's tasks; suite/__init__ does not import this module
+
+    env = suite.load(domain, task, task_kwargs={"init": "bottom"} if domain == "pendulum"
+                     else {})
+    if domain == "pendulum":
+        return env, rollout.rollout(env, lambda observation: policy(np.concatenate(
+            [np.atleast_1d(value) for value in observation.values()])[None])[0])
+    qpos, qvel = initial_states(env, domain)
+    env.task.initial_angle = 0.0  # reset to upright, then place at the first start
+    env.reset()
+    env.physics.set_state_angles(qpos[0], qvel[0])
+    physics = env.physics
+    out = rollout.batch_rollout(env, policy, physics.data.qpos[None].copy(),
+                                physics.data.qvel[None].copy(), rollout.episode_steps(env))
+    times = np.arange(out["qpos"].shape[1]) * env.control_timestep()
+    return env, rollout.Trajectory(times, out["qpos"][0], out["qvel"][0], out["actions"][0],
+                                   out["rewards"][0])
