@@ -1,21 +1,11 @@
-"""Many runs (tasks x presets x config grid x seeds) on a backend, then aggregation.
+"""Many runs (tasks x presets x config grid x seeds) on a backend, then their report.
 
-Every run is `emrl.run.train` into its own folder `OUT/runs/NAME`, exactly as `emrl train`
-would write it (without media), so a finished run is read back, not redone, and an interrupted
-one is resumed. Everything reported is computed from what the run folders hold:
-`aggregate` -> `summary.json`, `report.md`, learning curves, and the paper's figures from the
-median seed under the videos folder.
-
-Backends: "local", a pool of `workers` processes (spawned, so each sets MUJOCO_GL before it
-imports MuJoCo); "ray", the same function as Ray tasks, on a local Ray started here or on the
-cluster at `address`. A Ray task trains in a temporary folder on its node and returns the run's
-files, which are written here: no shared filesystem is needed, and the results are the same
-as the local backend's for the same seeds.
-
-Each worker (local process or Ray task) keeps NumPy's BLAS to one thread: a worker is one
-core's share. Left to itself, OpenBLAS spreads a run's large matrix products over every core,
-so K workers on K cores would start K threads each. (`run.train` holds one thread too, for
-the results: a product split over threads sums in another order.)
+Each run is `run.train` into `OUT/runs/NAME`, as `emrl train` writes it without media: a
+finished run is read back, an interrupted one resumed, and everything reported is computed
+from the run folders. Backends: "local", spawned processes (each sets MUJOCO_GL before MuJoCo
+is imported); "ray", the same function as Ray tasks on a local Ray or the cluster at
+`address`, each training in a temporary folder and returning the run's files, so no shared
+filesystem is needed. Every worker holds NumPy's BLAS to one thread, one core's share.
 """
 
 from __future__ import annotations
