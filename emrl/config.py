@@ -23,8 +23,8 @@ NETS = ("critic_net", "model_net", "actor_net")
 class NetConfig:
     """The values of one of the agent's NGnets that differ between its nets."""
 
-    init_width: float
-    """std of a new unit in each scaled input"""
+    init_width: float | tuple[float, ...]
+    """std of a new unit in each scaled input (one value, or one per input)"""
     init_variance: float
     """output variance sigma^2 of a new unit"""
     prior_samples: float
@@ -216,7 +216,10 @@ class AgentConfig:
                 for what, keys in (("unknown", unknown), ("missing", missing)) if keys))
         values = dict(values, state_scale=tuple(values["state_scale"]))
         for name in NETS:
-            values[name] = NetConfig(**values[name])
+            net = dict(values[name])
+            if isinstance(net.get("init_width"), list):
+                net["init_width"] = tuple(net["init_width"])
+            values[name] = NetConfig(**net)
         return cls(**values)
 
     def to_json(self) -> str:

@@ -111,15 +111,16 @@ def preset(domain: str, task: str, name: str = DEFAULT_PRESET) -> AgentConfig:
 
 
 def _parse_value(text: str, current):
-    """`text` as the type of `current` (bool, int, float, str, or a tuple of floats)."""
+    """`text` as the type of `current` (bool, int, float, str); "a,b,..." is a tuple of floats
+    (a state scale, or a net's new-unit width per input)."""
+    if "," in text or isinstance(current, tuple):
+        return tuple(float(v) for v in text.split(","))
     if isinstance(current, bool):
         if text.lower() in ("true", "1", "yes"):
             return True
         if text.lower() in ("false", "0", "no"):
             return False
         raise ValueError(f"expected true or false, got {text!r}")
-    if isinstance(current, tuple):
-        return tuple(float(v) for v in text.split(","))
     if isinstance(current, int):
         return int(text)
     if isinstance(current, float):

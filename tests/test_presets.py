@@ -11,7 +11,7 @@ import pathlib
 import pytest
 
 from emrl import presets
-from emrl.config import NETS
+from emrl.config import NETS, AgentConfig
 from emrl.critics import value_gradient
 from emrl.ngnet import NGnetConfig
 from emrl.presets import settable_keys, with_overrides
@@ -81,3 +81,12 @@ def test_set_overrides_one_value_and_rejects_unknown_keys():
     for key in ("mirror", "critic_net.ridge_scale", "domain"):
         with pytest.raises(ValueError, match=f"unknown config key '{key}'"):
             with_overrides(config, {key: "1"})
+
+
+def test_a_comma_separated_value_is_a_tuple_and_survives_config_json():
+    config = with_overrides(presets.preset("pendulum", "swingup"),
+                            {"critic_net.init_width": "0.2,0.3,0.4,0.5",
+                             "state_scale": "3.0,7.0"})
+    assert config.critic_net.init_width == (0.2, 0.3, 0.4, 0.5)
+    assert config.state_scale == (3.0, 7.0)
+    assert AgentConfig.from_dict(json.loads(config.to_json())) == config
