@@ -36,9 +36,8 @@ class BatchEM:
         x = self._check_x(x)
         y = self._check_y(y, x.shape[0])
         weights = self._check_weights(weight, x.shape[0])
-        features = self._features(self._augment(x), y) * weights[:, None]
-
         xt = self._augment(x)
+        features = self._features(xt, y) * weights[:, None]
         log_m = math.log(self.n_units)
 
         def e_step():
