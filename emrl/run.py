@@ -163,7 +163,7 @@ def load_agent(path) -> LoadedAgent:
 
 def training_start(config: AgentConfig, seed: int):
     """The generator of a run of `seed` and its training environment, seeded from it: how
-    `train` starts every run (and a diagnosis that replays one must too)."""
+    `train` starts every run."""
     rng = np.random.default_rng(seed)
     return rng, make_env(config, int(rng.integers(2**31)))
 
@@ -185,21 +185,19 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
     """
     rng, env = training_start(config, seed)
     eval_env = suite.load(config.domain, config.task)
-    agent = Agent(config, env.physics.torque_limit())
-    rows = []
-    if resume:
-        agent, rows = restore(out, rng, env)
-    elif out is not None:
+    agent, rows = restore(out, rng, env) if resume else (
+        Agent(config, env.physics.torque_limit()), [])
+    if out is not None and not resume:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(
             {"preset": preset, "overrides": dict(overrides or {}), "config": config.to_dict(),
              "seed": seed, "episodes": episodes, "versions": package_versions()}, indent=2))
     start = time.perf_counter() - (rows[-1]["wall_time"] if rows else 0.0)
     for number in range(len(rows) + 1, episodes + 1):
-        episodes = run_learning_episode(env, agent, rng)
-        diagnostics = agent.learn_episode(episodes, rng)  # III-D 2
+        trajectories = run_learning_episode(env, agent, rng)
+        diagnostics = agent.learn_episode(trajectories, rng)  # III-D 2
         result = evaluation.evaluate(eval_env, config.domain, agent.deterministic_policy)
-        train_return = sum(float(np.sum(episode.step_rewards)) for episode in episodes)
+        train_return = sum(float(np.sum(part.step_rewards)) for part in trajectories)
         row = {"episode": number, "train_return": train_return,
                "solved": int(result.solved), "success_fraction": result.success_fraction,
                "hanging_success": int(result.hanging_success),
