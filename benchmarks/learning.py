@@ -3,7 +3,8 @@
     python benchmarks/learning.py [extra emrl reproduce flags, e.g. --workers 1]
 
 is `emrl reproduce --seeds 10 --first-seed 10 --episodes 40 --out runs/reproduce`: every
-(task, actor) on the held-out seeds 10-19; runs already finished are read back, not redone.
+(task, preset: emrl and previous) on the held-out seeds 10-19; runs already finished are
+read back, not redone.
 """
 
 import sys
