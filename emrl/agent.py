@@ -10,7 +10,7 @@ import numpy as np
 from emrl.actor import make_actor
 from emrl.config import AgentConfig
 from emrl.critics import Critic, make_critic
-from emrl.critics.common import lambda_returns, load_net, net_arrays
+from emrl.critics.common import lambda_returns, load_nets, net_arrays
 from emrl.ngnet import NGnet
 
 
@@ -112,7 +112,7 @@ class Agent:
         config = AgentConfig.from_dict(json.loads(str(arrays["agent_config"])))
         agent = cls(config, float(arrays["torque_limit"]))
         agent.critic.load_state_arrays(arrays)
-        agent.actor.net = load_net(arrays, "actor")
+        load_nets(arrays, agent.actor.nets())
         return agent
 
 

@@ -224,8 +224,8 @@ def _evaluate(args) -> None:
         print(f"{key}: {value}")
 
 
-_COMMANDS = {"tasks": _tasks, "presets": _presets, "render": _render, "train": _train, "reproduce": _reproduce,
-             "evaluate": _evaluate}
+_COMMANDS = {"tasks": _tasks, "presets": _presets, "render": _render, "train": _train,
+             "reproduce": _reproduce, "evaluate": _evaluate}
 
 
 def _interrupt(signum, frame):

@@ -506,3 +506,14 @@ def test_the_step_wise_and_mini_batch_paths_share_one_e_step_to_rounding():
                                    rtol=1e-12, atol=1e-300)
         np.testing.assert_allclose(stepwise.regressors, batched.regressors, rtol=1e-9)
         assert stepwise.eta == pytest.approx(batched.eta, rel=1e-12)
+
+
+def test_load_state_dict_puts_a_state_in_place_and_refuses_other_dimensions():
+    x, y = sample_true_ngnet(np.random.default_rng(23), 300)
+    net = NGnet(2, 1, NGnetConfig(init_width=(0.5, 0.3), ridge=0.05)).partial_fit(x, y)
+    target = NGnet(2, 1)
+    target.load_state_dict(net.state_dict())
+    assert target.config == net.config and target.t == net.t
+    np.testing.assert_array_equal(target.predict(x), net.predict(x))
+    with pytest.raises(ValueError, match=r"dimensions \(2, 1\) for an NGnet of \(3, 1\)"):
+        NGnet(3, 1).load_state_dict(net.state_dict())

@@ -65,8 +65,8 @@ class NetInputs:
 
 class NGnetCritic:
     """What the NGnet critic kinds share: their config, inputs, buffer and episode count, the
-    start of their replay, and their files. A kind adds its nets (`nets`, `_restore`), `q`,
-    `step` and the rest of `replay`."""
+    start of their replay, and their files. A kind adds its nets (`nets`), `q`, `step` and
+    the rest of `replay`."""
 
     ready = True  # Q is there from the start (0 while a net has no units)
 
@@ -78,10 +78,6 @@ class NGnetCritic:
 
     def nets(self) -> dict[str, NGnet]:
         """The critic's nets by name, critic_net's first."""
-        raise NotImplementedError
-
-    def _restore(self, name: str, net: NGnet) -> None:
-        """Puts the saved net `name` in its place."""
         raise NotImplementedError
 
     def _begin_replay(self, episodes: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -100,8 +96,7 @@ class NGnetCritic:
 
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
         """Inverse of `state_arrays`."""
-        for name in self.nets():
-            self._restore(name, load_net(arrays, name))
+        load_nets(arrays, self.nets())
         self.buffer.data = np.array(arrays["critic_buffer"], dtype=float)
         self.episodes = int(arrays["critic_episodes"])
 
@@ -124,11 +119,12 @@ def net_arrays(nets: dict[str, NGnet]) -> dict[str, np.ndarray]:
             for key, value in net.state_dict().items()}
 
 
-def load_net(arrays: dict[str, np.ndarray], name: str) -> NGnet:
-    """The net saved as `name` by `net_arrays`."""
-    prefix = f"{name}/"
-    return NGnet.from_state_dict({key[len(prefix):]: value for key, value in arrays.items()
-                                  if key.startswith(prefix)})
+def load_nets(arrays: dict[str, np.ndarray], nets: dict[str, NGnet]) -> None:
+    """Puts into each of `nets` its state saved by `net_arrays` under its name."""
+    for name, net in nets.items():
+        prefix = f"{name}/"
+        net.load_state_dict({key[len(prefix):]: value for key, value in arrays.items()
+                             if key.startswith(prefix)})
 
 
 def joined_steps(episodes: list[dict[str, np.ndarray]],

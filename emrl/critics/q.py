@@ -57,6 +57,3 @@ class QCritic(NGnetCritic):
     def nets(self) -> dict[str, NGnet]:
         """The critic's net by name."""
         return {"critic_q": self.q_net}
-
-    def _restore(self, name: str, net: NGnet) -> None:
-        self.q_net = net

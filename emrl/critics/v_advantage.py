@@ -61,9 +61,3 @@ class AdvantageCritic(NGnetCritic):
     def nets(self) -> dict[str, NGnet]:
         """The critic's nets by name."""
         return {"critic_v": self.v.net, "critic_a": self.a_net}
-
-    def _restore(self, name: str, net: NGnet) -> None:
-        if name == "critic_v":
-            self.v.net = net
-        else:
-            self.a_net = net

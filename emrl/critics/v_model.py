@@ -91,9 +91,3 @@ class ModelCritic(NGnetCritic):
     def nets(self) -> dict[str, NGnet]:
         """The critic's nets by name."""
         return {"critic_v": self.v.net, "critic_model": self.model_net}
-
-    def _restore(self, name: str, net: NGnet) -> None:
-        if name == "critic_v":
-            self.v.net = net
-        else:
-            self.model_net = net

@@ -395,12 +395,21 @@ class NGnet(OnlineEM, BatchEM):
         config = NGnetConfig.from_dict(json.loads(str(state["config"])))
         input_dim, output_dim = (int(v) for v in state["dims"])
         net = cls(input_dim, output_dim, config)
-        net._stats = np.array(state["stats"], dtype=float)
-        net._usage = np.array(state["usage"], dtype=float)
-        net.t, net.eta = int(state["t"]), float(state["eta"])
-        net._init_width = np.array(state["init_width"], dtype=float)
-        net._m_step()
+        net.load_state_dict(state)
         return net
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Puts the state of a `state_dict` of the same dimensions into this network."""
+        dims = tuple(int(v) for v in state["dims"])
+        if dims != (self.input_dim, self.output_dim):
+            raise ValueError(f"a state of dimensions {dims} for an NGnet of "
+                             f"{(self.input_dim, self.output_dim)}")
+        self.config = NGnetConfig.from_dict(json.loads(str(state["config"])))
+        self._stats = np.array(state["stats"], dtype=float)
+        self._usage = np.array(state["usage"], dtype=float)
+        self.t, self.eta = int(state["t"]), float(state["eta"])
+        self._init_width = np.array(state["init_width"], dtype=float)
+        self._m_step()
 
     def save(self, path) -> None:
         """Writes the full state to `.npz` (atomically: temporary file, then rename)."""
