@@ -152,9 +152,9 @@ def settable_keys() -> list[str]:
 
 def with_overrides(config: AgentConfig, overrides: dict[str, str]) -> AgentConfig:
     """The config with `key=value` overrides (`critic_net.ridge` reaches into a net)."""
-    values = config.to_dict()
+    values, keys = config.to_dict(), settable_keys()
     for key, text in overrides.items():
-        if key not in settable_keys():
+        if key not in keys:
             raise ValueError(f"unknown config key {key!r} (emrl presets lists them)")
         head, _, tail = key.partition(".")
         target, name = (values[head], tail) if tail else (values, head)

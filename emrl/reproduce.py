@@ -289,9 +289,10 @@ def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     filled = [math.inf if e is None else e for e in solved]
     finals = [runs[job.name][-1] for job in jobs]
     unsolved = first.episodes + 1  # what an unsolved run counts in the sum
+    actor = first.config().actor
     return {
         "domain": first.domain, "task": first.task, "preset": first.preset,
-        "actor": first.config().actor, "overrides": dict(first.overrides),
+        "actor": actor, "overrides": dict(first.overrides),
         "seeds": [job.seed for job in jobs], "episodes": first.episodes,
         "episodes_to_success": solved,
         "median": _episodes(order_statistic(filled, 0.5)),
@@ -303,7 +304,7 @@ def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
         "mean_last_success": float(np.mean([last_success(runs[job.name]) for job in jobs])),
         "median_final_return": float(np.median([r["eval_mean_return"] for r in finals])),
         "mean_wall_time": float(np.mean([r["wall_time"] for r in finals])),
-        "paper": PAPER_EPISODES.get((first.domain, first.task, first.config().actor)),
+        "paper": PAPER_EPISODES.get((first.domain, first.task, actor)),
     }
 
 
