@@ -50,8 +50,9 @@ class AdvantageCritic(NGnetCritic):
         steps = self._begin_replay(episodes)
         states, actions, rewards, discounts, next_states = self.buffer.columns()
         inputs = self.inputs(states, actions)
+        v_pass = self.v.episode_pass(steps)
         for _ in range(cfg.replay_sweeps):
-            self.v.episode_pass(steps, rng)
+            v_pass(rng)
             order = rng.permutation(rewards.size)
             advantage = rewards + discounts * self.v(next_states) - self.v(states)
             self.a_net.partial_fit(inputs[order], advantage[order, None],

@@ -79,9 +79,10 @@ class ModelCritic(NGnetCritic):
         inputs = self.inputs(states, actions)
         outcomes = self._outcomes(states, next_states, rewards)
         passes = max(cfg.model_sweeps, -(-cfg.model_samples // rewards.size))
+        v_pass = self.v.episode_pass(steps)
         for sweep in range(max(cfg.replay_sweeps, passes)):
             if sweep < cfg.replay_sweeps:
-                self.v.episode_pass(steps, rng)
+                v_pass(rng)
             if sweep < passes:  # the model: a fixed map, its targets fixed too
                 order = rng.permutation(outcomes.shape[0])
                 self.model_net.partial_fit(inputs[order], outcomes[order],

@@ -28,16 +28,21 @@ class ValueNet:
         """On-line EM steps toward `targets`, one a sample."""
         self.net.partial_fit(self.inputs.features(states), np.reshape(targets, (-1, 1)))
 
-    def episode_pass(self, steps: dict[str, np.ndarray], rng: np.random.Generator) -> None:
-        """One shuffled pass over the episode's control steps toward lambda-returns (lambda
-        per step trace_lambda^(1/hold)), cut where a trajectory ends."""
+    def episode_pass(self, steps: dict[str, np.ndarray]):
+        """A function making, each time it is called with the generator, one shuffled pass over
+        the episode's control steps toward lambda-returns (lambda per step
+        trace_lambda^(1/hold)), cut where a trajectory ends; the inputs are computed once."""
         cfg = self.config
+        scaled = self.inputs.features(steps["fine_states"])
         step_lambda = np.where(steps["fine_cut"], 0.0, cfg.trace_lambda ** (1.0 / cfg.hold))
-        targets = lambda_returns(steps["fine_rewards"], self(steps["fine_next_states"]),
-                                 steps["fine_discounts"], step_lambda)
-        order = rng.permutation(targets.size)
-        self.net.partial_fit(self.inputs.features(steps["fine_states"])[order],
-                             targets[order, None], batch_size=cfg.replay_batch)
+
+        def one_pass(rng: np.random.Generator) -> None:
+            targets = lambda_returns(steps["fine_rewards"], self(steps["fine_next_states"]),
+                                     steps["fine_discounts"], step_lambda)
+            order = rng.permutation(targets.size)
+            self.net.partial_fit(scaled[order], targets[order, None],
+                                 batch_size=cfg.replay_batch)
+        return one_pass
 
     def buffer_passes(self, buffer, rng: np.random.Generator) -> None:
         """`value_replay` shuffled passes over the buffer toward R + gamma^k V(x')."""
