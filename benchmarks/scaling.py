@@ -16,6 +16,7 @@ import tempfile
 import time
 
 from emrl import reproduce, run
+from suite import progress as progress_file
 
 
 def timed(jobs, root: pathlib.Path, workers: int, backend: str) -> float:
@@ -26,7 +27,7 @@ def timed(jobs, root: pathlib.Path, workers: int, backend: str) -> float:
 
 def results(jobs, root: pathlib.Path) -> list:
     return [[{k: v for k, v in row.items() if k != "wall_time"}
-             for row in run.read_progress(root / job.name / "progress.csv")] for job in jobs]
+             for row in progress_file.read_progress(root / job.name / "progress.csv")] for job in jobs]
 
 
 def main() -> None:

@@ -1,7 +1,10 @@
-"""emrl: on-line EM reinforcement learning (Yoshimoto, Ishii & Sato 2000) on MuJoCo tasks.
+"""On-line EM reinforcement learning (Yoshimoto, Ishii & Sato 2000) on MuJoCo tasks.
 
-Train a preset with `emrl train pendulum swingup --out runs/p`, many seeds with
-`emrl reproduce`, and list the presets' values with `emrl presets`.
+  emrl train pendulum swingup --out runs/pendulum     train the emrl preset, write a run folder
+  emrl evaluate runs/pendulum --video                 score the trained agent, render it
+  emrl render acrobot balance --agent runs/acrobot    render a policy from any start
+  emrl reproduce --seeds 10                           many seeds of every task and preset
+  emrl presets pendulum swingup                       every value of the task's presets
 """
 
 import argparse
@@ -24,6 +27,7 @@ class _Parser(argparse.ArgumentParser):
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="emrl", description=__doc__,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     commands.add_parser("tasks", help="list the suite's tasks")
     presets = commands.add_parser("presets", help="print every value of a task's presets")
@@ -33,10 +37,15 @@ def _parser() -> argparse.ArgumentParser:
                                  help="render a policy's episode: video, stroboscope, plot")
     render.add_argument("domain", help="e.g. pendulum (emrl tasks lists them)")
     render.add_argument("task", help="e.g. swingup")
-    render.add_argument("--policy", choices=_RENDER_POLICIES, default="reference",
-                        help="default: %(default)s")
+    who = render.add_mutually_exclusive_group()
+    who.add_argument("--policy", choices=_RENDER_POLICIES,
+                     help="a suite controller (default: reference)")
+    who.add_argument("--agent", type=pathlib.Path, metavar="RUN",
+                     help="a trained agent: a run folder or its agent.npz")
     render.add_argument("--init", help="initial state of the pendulum's episode: upright, "
                                        "bottom, uniform or mixed (the acrobot takes none)")
+    render.add_argument("--state", type=_floats, metavar="Q,...,QDOT,...",
+                        help="start here instead: the angles, then the velocities")
     render.add_argument("--seed", type=_non_negative_int, default=0,
                         help="seed of the task's initial state (default: %(default)s)")
     render.add_argument("--video", type=pathlib.Path, help="MP4 path")
@@ -86,14 +95,35 @@ def _parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--address", help="Ray cluster to join (default: start a local Ray)")
     reproduce.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/reproduce"),
                            help="report folder; the runs go in OUT/runs")
-    reproduce.add_argument("--videos", type=pathlib.Path, default=pathlib.Path("videos"),
-                           help="folder for the paper's figures and the MP4s")
+    reproduce.add_argument("--videos", type=pathlib.Path,
+                           help="folder for the figures, the learning curves and the MP4s "
+                                "(default: OUT/videos)")
     reproduce.add_argument("--no-figures", action="store_true",
                            help="skip the figures and videos (tables and curves only)")
 
     evaluate = commands.add_parser("evaluate", help="evaluate a run folder's deterministic actor")
     evaluate.add_argument("run", type=pathlib.Path, help="run folder (or its agent.npz)")
+    evaluate.add_argument("--video", nargs="?", const=True, type=pathlib.Path, metavar="MP4",
+                          help="also render the episode a run shows (default: RUN/policy.mp4)")
     return parser
+
+
+def _version() -> str:
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("emrl")
+    except importlib.metadata.PackageNotFoundError:
+        return "(not installed)"
+
+
+def _floats(text: str) -> list[float]:
+    """An argparse type: comma-separated numbers."""
+    try:
+        return [float(item) for item in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be comma-separated numbers, got {text!r}") \
+            from None
 
 
 def _positive_int(text: str) -> int:
@@ -145,9 +175,18 @@ def _shown(value) -> str:
 def _render(args) -> None:
     from suite import rendering
 
-    paths = rendering.render_policy(args.domain, args.task, policy=args.policy, init=args.init,
-                                seed=args.seed, video=args.video, strobe=args.strobe,
-                                plot=args.plot)
+    policy, name = args.policy or "reference", None
+    if args.agent is not None:
+        from emrl import run
+
+        loaded = run.load_agent(args.agent)
+        if (loaded.config.domain, loaded.config.task) != (args.domain, args.task):
+            raise ValueError(f"{args.agent} holds an agent of {loaded.config.domain} "
+                             f"{loaded.config.task}, not of {args.domain} {args.task}")
+        policy, name = loaded.act, f"{loaded.config.actor} actor after {loaded.episode} episodes"
+    paths = rendering.render_policy(args.domain, args.task, policy=policy, init=args.init,
+                                    state=args.state, seed=args.seed, video=args.video,
+                                    strobe=args.strobe, plot=args.plot, name=name)
     for path in paths:
         print(path)
 
@@ -172,13 +211,15 @@ def _train(args) -> None:
                             units=f"{row['critic_units']}/{row['actor_units']}")
 
         if args.resume:
-            rows = run.resume(args.out, args.episodes, progress=progress,
-                              media=not args.no_media)
+            trained = run.resume(args.out, args.episodes, progress=progress, media=False)
         else:
-            rows = run.train(resolved, args.seed, args.episodes, args.out, progress=progress,
-                             media=not args.no_media, preset=args.preset, overrides=overrides)
-    solved = run.episodes_to_success(rows)
+            trained = run.train(resolved, args.seed, args.episodes, args.out, progress=progress,
+                                media=False, preset=args.preset, overrides=overrides)
+    solved = trained.episodes_to_success
     print(f"solved at episode {solved}" if solved else f"not solved in {args.episodes} episodes")
+    if not args.no_media:
+        print("writing the video and figures ...", flush=True)
+        run.write_run_media(args.out, trained.agent.agent, trained.rows)
     for path in sorted(args.out.iterdir()):
         print(path)
 
@@ -194,9 +235,12 @@ def _grid(items: list[str]) -> dict[str, list[str]]:
 
 
 def _reproduce(args) -> None:
+    import time
+
     import suite
     from emrl import presets, reproduce, run
 
+    start = time.perf_counter()
     if args.address and args.backend != "ray":
         raise ValueError("--address needs --backend ray")
     jobs = reproduce.make_jobs(
@@ -208,10 +252,13 @@ def _reproduce(args) -> None:
 
     command = "emrl " + " ".join(sys.argv[1:] if args.argv is None else args.argv)
     with tqdm(total=len(jobs), unit="run", desc="reproduce") as bar:
-        summary = reproduce.reproduce(
-            jobs, args.out, args.videos, backend=args.backend, workers=args.workers,
-            address=args.address, command=command.strip(),
-            progress=lambda job: bar.update(1), figures=not args.no_figures)
+        ran = reproduce.run_all(jobs, args.out / "runs", args.backend, args.workers,
+                                args.address, progress=lambda job: bar.update(1))
+    print("writing the report, curves" + ("" if args.no_figures else ", figures and videos")
+          + " ...", flush=True)
+    summary = reproduce.write_report(jobs, args.out / "runs", args.out,
+                                     args.videos or args.out / "videos", command.strip(), start,
+                                     figures=not args.no_figures, ran=ran)
     print(reproduce.results_table(summary["groups"]))
     print(args.out / "report.md")
 
@@ -219,9 +266,12 @@ def _reproduce(args) -> None:
 def _evaluate(args) -> None:
     from emrl import run
 
-    result = run.evaluate_run(args.run)
-    for key, value in result.items():
+    for key, value in run.evaluate_run(args.run).items():
         print(f"{key}: {value}")
+    if args.video:
+        folder = args.run if args.run.is_dir() else args.run.parent
+        print(run.write_video(args.run, folder / "policy.mp4" if args.video is True
+                              else args.video))
 
 
 _COMMANDS = {"tasks": _tasks, "presets": _presets, "render": _render, "train": _train,

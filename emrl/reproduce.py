@@ -32,6 +32,7 @@ from threadpoolctl import threadpool_limits
 from emrl import config as config_lib
 from emrl import presets as presets_lib
 from emrl import run
+from suite import progress as progress_file
 
 BACKENDS = ("local", "ray")
 _WATCH_SECONDS = 1.0  # how often the local backend checks that its workers are alive
@@ -104,7 +105,7 @@ def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
     if (folder / "config.json").exists():
         _check_folder(job, folder)
         if (folder / "agent.npz").exists():
-            done = len(run.read_progress(folder / "progress.csv"))
+            done = len(progress_file.read_progress(folder / "progress.csv"))
             if done < job.episodes:
                 run.resume(folder, job.episodes, media=False)
             return folder
@@ -146,7 +147,7 @@ def _run_job_files(job: Job, files: dict[str, bytes]) -> dict[str, bytes]:
 def _is_finished(job: Job, folder: pathlib.Path) -> bool:
     progress = folder / "progress.csv"
     return ((folder / "agent.npz").exists() and progress.exists()
-            and len(run.read_progress(progress)) >= job.episodes)
+            and len(progress_file.read_progress(progress)) >= job.episodes)
 
 
 def _write_files(folder: pathlib.Path, files: dict[str, bytes]) -> None:
@@ -238,8 +239,9 @@ def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
 
 
 def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers: int = 1,
-            address: str | None = None, progress: Callable | None = None) -> None:
-    """Runs every unfinished job into `root/NAME`; `progress(job)` after each one finishes."""
+            address: str | None = None, progress: Callable | None = None) -> int:
+    """Runs every unfinished job into `root/NAME`; `progress(job)` after each one finishes.
+    Returns how many ran here (the others were finished already)."""
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}; got {backend!r}")
     if workers < 1:
@@ -254,12 +256,11 @@ def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers
             done(job)
         else:
             todo.append(job)
-    if not todo:
-        return
-    if backend == "ray":
+    if todo and backend == "ray":
         _ray(todo, root, workers, address, done)
-    else:
+    elif todo:
         _local(todo, root, workers, done)
+    return len(todo)
 
 
 # --------------------------------------------------------------------- aggregation
@@ -285,7 +286,7 @@ def last_success(rows: list[dict], episodes: int = LAST_EPISODES) -> float:
 def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     """Episodes-to-success statistics of one group's seeds (unsolved counts as never)."""
     first = jobs[0]
-    solved = [run.episodes_to_success(runs[job.name]) for job in jobs]
+    solved = [progress_file.episodes_to_success(runs[job.name]) for job in jobs]
     filled = [math.inf if e is None else e for e in solved]
     finals = [runs[job.name][-1] for job in jobs]
     unsolved = first.episodes + 1  # what an unsolved run counts in the sum
@@ -311,7 +312,7 @@ def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
 def representative(jobs: list[Job], runs: dict[str, list[dict]]) -> Job:
     """The median seed: ranked by episodes-to-success, then final success fraction."""
     def rank(job):
-        solved = run.episodes_to_success(runs[job.name])
+        solved = progress_file.episodes_to_success(runs[job.name])
         return (math.inf if solved is None else solved,
                 -runs[job.name][-1]["success_fraction"], job.seed)
     return sorted(jobs, key=rank)[(len(jobs) - 1) // 2]
@@ -327,14 +328,14 @@ def groups_of(jobs: list[Job]) -> list[list[Job]]:
 
 def read_runs(jobs: list[Job], root: pathlib.Path) -> dict[str, list[dict]]:
     """Each job's progress rows, read from its run folder's progress.csv, by run name."""
-    return {job.name: run.read_progress(root / job.name / "progress.csv") for job in jobs}
+    return {job.name: progress_file.read_progress(root / job.name / "progress.csv") for job in jobs}
 
 
 def aggregate(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     """Per-group statistics and per-run results from the runs' progress rows (`read_runs`)."""
     groups = [summarize_group(group, runs) for group in groups_of(jobs)]
     per_run = [{"name": job.name, "seed": job.seed, "group": index,
-                "episodes_to_success": run.episodes_to_success(runs[job.name]),
+                "episodes_to_success": progress_file.episodes_to_success(runs[job.name]),
                 "final_success": runs[job.name][-1]["success_fraction"],
                 "last_success": last_success(runs[job.name]),
                 "final_return": runs[job.name][-1]["eval_mean_return"],
@@ -370,7 +371,7 @@ def results_table(groups: list[dict]) -> str:
 def write_curves(jobs: list[Job], runs: dict[str, list[dict]], out: pathlib.Path
                  ) -> list[pathlib.Path]:
     """Per task: median and IQR band over seeds of return and success, every group on one plot."""
-    from emrl import plots
+    from suite import plots
 
     written = []
     for domain, task in dict.fromkeys((job.domain, job.task) for job in jobs):
@@ -394,7 +395,7 @@ def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathl
         group = next(g for g in groups_of(jobs) if (g[0].domain, g[0].task) == (domain, task))
         job = representative(group, runs)
         loaded = run.load_agent(root / job.name)
-        env, trajectory = evaluation.first_start_episode(domain, task,
+        env, trajectory = evaluation.shown_episode(domain, task,
                                                          loaded.agent.deterministic_policy)
         figure = {"pendulum": "fig1", "acrobot": "fig3"}.get(domain, domain)
         plot = {"pendulum": "timeseries", "acrobot": "fig4"}.get(domain, "timeseries")
@@ -408,15 +409,19 @@ def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathl
 
 
 def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos: pathlib.Path,
-                 command: str, wall_time: float, figures: bool = True) -> dict:
-    """`summary.json`, `report.md`, the learning curves and (with `figures`) the paper's figures."""
+                 command: str, start: float, figures: bool = True, ran: int | None = None
+                 ) -> dict:
+    """`summary.json`, `report.md`, and in `videos` the learning curves and (with `figures`)
+    the paper's figures; the wall time is from `start` (a `time.perf_counter()`) to the end."""
     runs = read_runs(jobs, root)
     summary = aggregate(jobs, runs)
-    curves = write_curves(jobs, runs, out)
+    curves = write_curves(jobs, runs, videos)
     pictures = write_figures(jobs, root, runs, videos) if figures else {}
+    wall_time = time.perf_counter() - start
+    ran = len(jobs) if ran is None else ran
     summary.update({
         "command": command, "date": datetime.date.today().isoformat(),
-        "wall_time": wall_time, "versions": run.package_versions(),
+        "wall_time": wall_time, "runs_trained_here": ran, "versions": run.package_versions(),
         "run_time_total": float(sum(rows[-1]["wall_time"] for rows in runs.values())),
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
         "curves": [str(p) for p in curves],
@@ -424,9 +429,11 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
     })
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     lines = ["# emrl reproduce report", "", f"Command: `{command}`", "",
-             f"Date {summary['date']}; wall time {wall_time:.0f} s (runs' own time summed: "
-             f"{summary['run_time_total']:.0f} s); machine "
-             f"{summary['machine']['platform']}, {summary['machine']['cpus']} CPUs; versions "
+             f"Date {summary['date']}; wall time {wall_time:.0f} s for the whole command, "
+             f"{ran} of {len(jobs)} runs trained by it (the others read back from their "
+             f"folders); the runs' own training time summed: {summary['run_time_total']:.0f} "
+             f"s; machine {summary['machine']['platform']}, {summary['machine']['cpus']} "
+             "CPUs; versions "
              + ", ".join(f"{k} {v}" for k, v in summary["versions"].items()) + ".", "",
              "Episodes to success (first episode after which the deterministic actor is "
              "solved, as defined in `suite/evaluation.py`); \"never\" = not within the budget, "
@@ -441,23 +448,14 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
             lines.append(f"Run `{name}`:")
             lines += [f"- [{p.name}]({os.path.relpath(p, out)})" for p in paths]
     lines += ["", "## Runs", "", "Final = after the last episode; hanging = the deterministic "
-              "actor from hanging still (acrobot: the first evaluation start).", "",
+              "actor from hanging still (pendulum only).", "",
               "| run | episodes to success | final success | mean success, last "
               f"{LAST_EPISODES} episodes | final return | final hanging return | final "
               "swing-up time (s) |", "|---|---|---|---|---|---|---|"]
     lines += [f"| {r['name']} | {format_episodes(r['episodes_to_success'])} | "
               f"{r['final_success']:.2f} | {r['last_success']:.2f} | {r['final_return']:.1f} | "
-              f"{r['final_hanging_return']:.1f} | {r['final_swingup_time']:.2f} |"
+              + (f"{r['final_hanging_return']:.1f} | {r['final_swingup_time']:.2f} |"
+                 if r["name"].startswith("pendulum") else "- | - |")
               for r in summary["runs"]]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return summary
-
-
-def reproduce(jobs: list[Job], out: pathlib.Path, videos: pathlib.Path, backend: str = "local",
-              workers: int = 1, address: str | None = None, command: str = "",
-              progress: Callable | None = None, figures: bool = True) -> dict:
-    """Runs the jobs under `out/runs`, then writes the report; returns the summary."""
-    start = time.perf_counter()
-    run_all(jobs, out / "runs", backend, workers, address, progress)
-    return write_report(jobs, out / "runs", out, videos, command,
-                        time.perf_counter() - start, figures)

@@ -8,7 +8,7 @@ the critic's value and the actor's torque over the state plane.
 
 from __future__ import annotations
 
-import csv
+import dataclasses
 import importlib.metadata
 import json
 import os
@@ -24,11 +24,11 @@ from emrl import npzfile
 from emrl.agent import Agent, Episode
 from emrl.config import AgentConfig
 from suite import evaluation, rollout
+from suite import progress as progress_file
 
-PROGRESS_FIELDS = (
-    "episode", "train_return", "solved", "success_fraction", "hanging_success",
-    "hanging_return", "swingup_time", "eval_mean_return", "critic_units", "actor_units",
-    "critic_mc_correlation", "critic_mc_rmse", "actor_weight_ess", "wall_time")
+PROGRESS_FIELDS = progress_file.fields(("start_angle", "critic_units", "actor_units",
+                                        "critic_mc_correlation", "critic_mc_rmse",
+                                        "actor_weight_ess"))
 CHECKPOINT_FILES = ("config.json", "progress.csv", "agent.npz")  # a run's state, agent last
 RUN_FILES = CHECKPOINT_FILES + ("policy.mp4", "strobe.png", "strobe-ghosts.png",
                                 "timeseries.png", "learning_curve.png", "value_policy.png")
@@ -161,6 +161,20 @@ def load_agent(path) -> LoadedAgent:
     return LoadedAgent(agent, int(arrays["episode"]))
 
 
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """A finished training run: one progress row per episode, the agent, its folder if any."""
+
+    rows: list[dict]
+    agent: LoadedAgent
+    folder: pathlib.Path | None
+
+    @property
+    def episodes_to_success(self) -> int | None:
+        """The first episode after which the policy is solved, or None."""
+        return progress_file.episodes_to_success(self.rows)
+
+
 def training_start(config: AgentConfig, seed: int):
     """The generator of a run of `seed` and its training environment, seeded from it: how
     `train` starts every run."""
@@ -171,8 +185,8 @@ def training_start(config: AgentConfig, seed: int):
 @threadpool_limits.wrap(limits=1)
 def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | None = None,
           progress=None, media: bool = True, resume: bool = False,
-          preset: str | None = None, overrides: dict | None = None) -> list[dict]:
-    """Trains to `episodes`; writes the run folder `out` if given; returns the progress rows.
+          preset: str | None = None, overrides: dict | None = None) -> Run:
+    """Trains to `episodes`; writes the run folder `out` if given; returns the run.
 
     `preset` and `overrides` (the `--set` values) are recorded in config.json beside every
     resolved value of `config`.
@@ -199,22 +213,21 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
         result = evaluation.evaluate(eval_env, config.domain, agent.deterministic_policy)
         train_return = sum(float(np.sum(part.step_rewards)) for part in trajectories)
         row = {"episode": number, "train_return": train_return,
-               "solved": int(result.solved), "success_fraction": result.success_fraction,
-               "hanging_success": int(result.hanging_success),
-               "hanging_return": result.hanging_return, "swingup_time": result.swingup_time,
-               "eval_mean_return": result.mean_return, "critic_units": agent.critic_units,
+               **progress_file.evaluation_row(result),
+               "start_angle": float(trajectories[0].states[0][0]),  # the first angle's
+               "critic_units": agent.critic_units,
                "actor_units": agent.actor.net.n_units, **diagnostics,
                "wall_time": time.perf_counter() - start}
         check_finite(agent, number)
         rows.append(row)
         if out is not None:  # progress first: a kill between the two redoes this episode
-            write_progress(out / "progress.csv", rows)
+            progress_file.write_progress(out / "progress.csv", rows, PROGRESS_FIELDS)
             save_agent(out / "agent.npz", agent, number, rng, env)
         if progress is not None:
             progress(row)
     if out is not None and media:
         write_run_media(out, agent, rows)
-    return rows
+    return Run(rows, LoadedAgent(agent, len(rows)), out)
 
 
 class NumericalError(RuntimeError):
@@ -239,11 +252,11 @@ def restore(out: pathlib.Path, rng: np.random.Generator, env) -> tuple[Agent, li
     position, has_gauss, cached = json.loads(str(arrays["task_random_meta"]))
     env.task.random.set_state(("MT19937", arrays["task_random_keys"], position, has_gauss,
                                cached))
-    rows = read_progress(out / "progress.csv")[:int(arrays["episode"])]
+    rows = progress_file.read_progress(out / "progress.csv")[:int(arrays["episode"])]
     return agent, rows
 
 
-def resume(out: pathlib.Path, episodes: int, progress=None, media: bool = True) -> list[dict]:
+def resume(out: pathlib.Path, episodes: int, progress=None, media: bool = True) -> Run:
     """Continues the run in `out` to `episodes` with the config and seed it was started with."""
     if not (out / "config.json").exists() or not (out / "agent.npz").exists():
         raise ValueError(f"{out} holds no run to resume (no config.json and agent.npz)")
@@ -279,48 +292,28 @@ def make_writable_folder(folder: pathlib.Path) -> None:
 
 
 def evaluate_run(path) -> dict[str, float]:
-    """The success figures of a saved agent's deterministic actor (see suite.evaluation)."""
+    """The success figures of a saved agent's deterministic actor (see suite.evaluation); those
+    from hanging still only for the pendulum."""
     loaded = load_agent(path)
     cfg = loaded.config
     env = suite.load(cfg.domain, cfg.task)
     result = evaluation.evaluate(env, cfg.domain, loaded.agent.deterministic_policy)
-    return {"episode": loaded.episode, "solved": result.solved,
-            "success_fraction": result.success_fraction,
-            "hanging_success": result.hanging_success, "hanging_return": result.hanging_return,
-            "swingup_time": result.swingup_time, "mean_return": result.mean_return}
+    figures = {"episode": loaded.episode, "solved": result.solved,
+               "success_fraction": result.success_fraction, "mean_return": result.mean_return}
+    if cfg.domain == "pendulum":
+        figures.update(hanging_success=result.hanging_success,
+                       hanging_return=result.hanging_return, swingup_time=result.swingup_time)
+    return figures
 
 
-def write_progress(path: pathlib.Path, rows: list[dict]) -> None:
-    """Writes all rows (fixed header) through a temporary file and a rename."""
-    temporary = path.with_suffix(".csv.tmp")
-    with open(temporary, "w", newline="") as file:
-        writer = csv.DictWriter(file, fieldnames=PROGRESS_FIELDS)
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({key: row[key] for key in PROGRESS_FIELDS})
-    os.replace(temporary, path)
+def write_video(path, video: pathlib.Path) -> pathlib.Path:
+    """Renders a saved agent's episode that a run shows (suite.evaluation.shown_episode)."""
+    from suite import rendering
 
-
-def read_progress(path) -> list[dict]:
-    """Reads a progress.csv as a list of dicts of numbers (ints where written as ints)."""
-    with open(path, newline="") as file:
-        return [{key: _number(value) for key, value in row.items()}
-                for row in csv.DictReader(file)]
-
-
-def _number(text: str):
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
-
-
-def episodes_to_success(rows: list[dict]) -> int | None:
-    """The first episode after which the policy is solved (see suite.evaluation), or None."""
-    for row in rows:
-        if row["solved"]:
-            return int(row["episode"])
-    return None
+    loaded = load_agent(path)
+    env, trajectory = evaluation.shown_episode(loaded.config.domain, loaded.config.task,
+                                               loaded.agent.deterministic_policy)
+    return rendering.write_video(env.physics, trajectory, video)
 
 
 def value_policy_slice(agent: Agent, domain: str,
@@ -340,11 +333,11 @@ def value_policy_slice(agent: Agent, domain: str,
 def write_run_media(out: pathlib.Path, agent: Agent, rows: list[dict]) -> list[pathlib.Path]:
     """The learned policy's video, stroboscopes and time series, the learning curve, and the
     value and policy maps."""
-    from emrl import plots
+    from suite import plots
     from suite import rendering
 
     cfg = agent.config
-    env, trajectory = evaluation.first_start_episode(cfg.domain, cfg.task,
+    env, trajectory = evaluation.shown_episode(cfg.domain, cfg.task,
                                                      agent.deterministic_policy)
     title = (f"{cfg.domain}.{cfg.task}, {cfg.actor} actor after {len(rows)} episodes, "
              f"return {trajectory.episode_return:.1f}")

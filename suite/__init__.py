@@ -10,7 +10,7 @@ _gl.select_backend()
 
 from dm_control.rl import control  # noqa: E402  (after MUJOCO_GL)
 
-from suite import acrobot, pendulum  # noqa: E402
+from suite import acrobot, controllers, pendulum  # noqa: E402,F401  (suite.controllers)
 
 _DOMAINS = {
     "pendulum": {"swingup": pendulum.swingup},

@@ -89,23 +89,20 @@ def evaluate(env, domain: str, policy: Callable[[np.ndarray], np.ndarray]) -> Ev
                       float(returns.mean()))
 
 
-def first_start_episode(domain: str, task: str, policy: Policy) -> tuple:
-    """The environment and `policy`'s episode from the first evaluation start: hanging still
-    (pendulum) or the first of the 30 (acrobot); what a run's video and figures show."""
+def shown_episode(domain: str, task: str, policy: Policy) -> tuple:
+    """The environment and `policy`'s episode that a run's video and figures show: from hanging
+    still (pendulum), or from the first of the fixed starts that it balances (acrobot; the
+    first start if it balances none)."""
     import suite  # the package's tasks; suite/__init__ does not import this module
 
-    env = suite.load(domain, task, task_kwargs={"init": "bottom"} if domain == "pendulum"
-                     else {})
-    if domain == "pendulum":
-        return env, rollout.rollout(env, lambda observation: policy(np.concatenate(
-            [np.atleast_1d(value) for value in observation.values()])[None])[0])
+    env = suite.load(domain, task)
     qpos, qvel = initial_states(env, domain)
-    env.task.initial_angle = 0.0  # reset to upright, then place at the first start
-    env.reset()
-    env.physics.set_state_angles(qpos[0], qvel[0])
-    physics = env.physics
-    out = rollout.batch_rollout(env, policy, physics.data.qpos[None].copy(),
-                                physics.data.qvel[None].copy(), rollout.episode_steps(env))
+    if domain == "pendulum":
+        qpos, qvel = qpos[:1], qvel[:1]
+    out = rollout.batch_rollout(env, policy, qpos, qvel, rollout.episode_steps(env))
+    final = int(round(FINAL_SECONDS / env.control_timestep()))
+    balanced = np.flatnonzero(rollout_success(domain, out["qpos"], out["qvel"], final))
+    index = int(balanced[0]) if balanced.size else 0
     times = np.arange(out["qpos"].shape[1]) * env.control_timestep()
-    return env, rollout.Trajectory(times, out["qpos"][0], out["qvel"][0], out["actions"][0],
-                                   out["rewards"][0])
+    return env, rollout.Trajectory(times, out["qpos"][index], out["qvel"][index],
+                                   out["actions"][index], out["rewards"][index])

@@ -181,9 +181,16 @@ def write_media(env, trajectory: Trajectory, domain: str, title: str,
     return written
 
 
-def render_policy(domain: str, task: str, policy: str = "reference", init: str | None = None,
-                  seed: int = 0, video=None, strobe=None, plot=None) -> list[pathlib.Path]:
-    """Runs a suite policy ("reference" or "zero") for one episode and writes its media."""
+def render_policy(domain: str, task: str, policy="reference", init: str | None = None,
+                  state=None, seed: int = 0, video=None, strobe=None, plot=None,
+                  name: str | None = None) -> list[pathlib.Path]:
+    """Runs a policy for one episode and writes its media.
+
+    `policy` is "reference", "zero", or a function from a dm_control observation to an action
+    (a trained agent's `act`), called `name` in the titles. The episode starts where the task
+    puts it (seeded by `seed`; `init` is the pendulum's), or at `state`: the angles, then the
+    velocities.
+    """
     if video is None and strobe is None and plot is None:
         raise ValueError("nothing to write: give at least one of --video, --strobe, --plot")
     import suite  # the package's tasks; suite/__init__ does not import this module
@@ -195,7 +202,18 @@ def render_policy(domain: str, task: str, policy: str = "reference", init: str |
         env = suite.load(domain, task, task_kwargs=task_kwargs)
     except TypeError as error:
         raise ValueError(f"{domain}.{task} does not take that option ({error})") from None
-    make_policy = controllers.reference_policy if policy == "reference" else controllers.zero_policy
-    trajectory = rollout(env, make_policy(env))
-    title = f"{domain}.{task}, {policy} policy, return {trajectory.episode_return:.1f}"
+    start = None
+    if state is not None:
+        state, size = np.asarray(state, float), env.physics.model.nq
+        if state.shape != (2 * size,):
+            raise ValueError(f"a {domain} state has {2 * size} values (angles, then "
+                             f"velocities); got {state.size}")
+        start = (state[:size], state[size:])
+    if callable(policy):
+        act, name = policy, name or "trained"
+    else:
+        make = {"reference": controllers.reference_policy, "zero": controllers.zero_policy}
+        act, name = make[policy](env), name or policy
+    trajectory = rollout(env, act, start=start)
+    title = f"{domain}.{task}, {name} policy, return {trajectory.episode_return:.1f}"
     return write_media(env, trajectory, domain, title, video, strobe, plot)

@@ -28,10 +28,15 @@ class Trajectory:
         return float(self.rewards.sum())
 
 
-def rollout(env: control.Environment, policy: Policy) -> Trajectory:
-    """Runs `policy` for one episode of `env` from its reset state."""
+def rollout(env: control.Environment, policy: Policy, start=None) -> Trajectory:
+    """Runs `policy` for one episode of `env` from its reset state, or from `start`, a
+    (qpos, qvel) pair put in place after the reset."""
     physics = env.physics
     time_step = env.reset()
+    if start is not None:
+        with physics.reset_context():
+            physics.data.qpos[:], physics.data.qvel[:] = start
+        time_step = time_step._replace(observation=env.task.get_observation(physics))
     qpos, qvel, actions, rewards, times = [], [], [], [], []
 
     def record():

@@ -11,7 +11,7 @@ TOKENS = ["tasks", "render", "train", "evaluate", "reproduce", "--tasks", "--pre
           "--backend", "ray", "--workers", "pendulum/swingup", "acrobot/x", "hold=1,2",
           "pendulum", "swingup", "acrobot", "balance",
           "cartpole", "--episodes", "--seed", "--out", "--preset", "presets", "--set",
-          "--policy", "--init", "--video", "--plot", "--strobe", "--resume", "--overwrite",
+          "--policy", "--agent", "--state", "1,0", "--version", "--init", "--video", "--plot", "--strobe", "--resume", "--overwrite",
           "--bogus", "-x", "0", "-1", "3", "1e9", "nan", "inf", "abc", "softmax", "gradient",
           "faithful", "emrl", "previous", "zero", "reference", "bottom", "gamma=2", "gamma", "=", "a=b",
           "temperature=-1", "hold=0", "critic_net.ridge=x", "out/dir", "/proc/nope/x", ""]
@@ -21,11 +21,13 @@ TOKENS = ["tasks", "render", "train", "evaluate", "reproduce", "--tasks", "--pre
 def test_random_argv_never_raises(seed, monkeypatch, tmp_path, capsys):
     monkeypatch.chdir(tmp_path)
     # What a valid command would do is tested elsewhere; here it must only be reached cleanly.
-    monkeypatch.setattr(run, "train", lambda *args, **kwargs: [])
-    monkeypatch.setattr(run, "resume", lambda *args, **kwargs: [])
+    monkeypatch.setattr(run, "train", lambda *args, **kwargs: run.Run([], None, None))
+    monkeypatch.setattr(run, "resume", lambda *args, **kwargs: run.Run([], None, None))
+    monkeypatch.setattr(run, "write_run_media", lambda *args, **kwargs: [])
     monkeypatch.setattr(run, "evaluate_run", lambda *args, **kwargs: {})
     monkeypatch.setattr(rendering, "render_policy", lambda *args, **kwargs: [])
-    monkeypatch.setattr(reproduce, "reproduce", lambda *args, **kwargs: {"groups": []})
+    monkeypatch.setattr(reproduce, "run_all", lambda *args, **kwargs: 0)
+    monkeypatch.setattr(reproduce, "write_report", lambda *args, **kwargs: {"groups": []})
     rng = np.random.default_rng(seed)
     for _ in range(80):
         argv = list(rng.choice(TOKENS, size=rng.integers(0, 7)))

@@ -14,17 +14,18 @@ import numpy as np
 
 from emrl import run
 from emrl.presets import preset
+from suite import progress as progress_file
 
 SEEDS = range(4)
 
 
 def _runs(domain: str, task: str, episodes: int) -> list[list[dict]]:
-    return [run.train(preset(domain, task), seed, episodes) for seed in SEEDS]
+    return [run.train(preset(domain, task), seed, episodes).rows for seed in SEEDS]
 
 
 def test_pendulum_emrl_solves_three_of_four_seeds_within_20_episodes():
     runs = _runs("pendulum", "swingup", 20)
-    solved = [run.episodes_to_success(rows) for rows in runs]
+    solved = [progress_file.episodes_to_success(rows) for rows in runs]
     assert sum(episode is not None for episode in solved) >= 3, solved
     assert all(rows[0]["success_fraction"] == 0.0 for rows in runs)  # it is learned
     assert sum(rows[-1]["success_fraction"] >= 0.9 and rows[-1]["hanging_success"]
@@ -35,7 +36,7 @@ def test_pendulum_emrl_solves_three_of_four_seeds_within_20_episodes():
 
 def test_acrobot_emrl_solves_three_of_four_seeds_within_10_episodes():
     runs = _runs("acrobot", "balance", 10)
-    solved = [run.episodes_to_success(rows) for rows in runs]
+    solved = [progress_file.episodes_to_success(rows) for rows in runs]
     assert sum(episode is not None for episode in solved) >= 3, solved
     assert all(math.isnan(rows[0]["actor_weight_ess"]) for rows in runs)  # no fit yet
     assert sum(rows[-1]["eval_mean_return"] >= 800.0 for rows in runs) >= 3

@@ -12,6 +12,7 @@ import time
 import pytest
 
 from emrl import cli, reproduce, run
+from suite import progress as progress_file
 
 
 def _rows(solved_at, episodes=6, final_success=0.5):
@@ -32,7 +33,8 @@ def _synthetic(tmp_path, solved, preset="emrl"):
     for seed, solved_at in enumerate(solved):
         job = reproduce.Job("pendulum", "swingup", preset, seed, 6)
         (tmp_path / job.name).mkdir()
-        run.write_progress(tmp_path / job.name / "progress.csv", _rows(solved_at))
+        progress_file.write_progress(tmp_path / job.name / "progress.csv", _rows(solved_at),
+                                     run.PROGRESS_FIELDS)
         jobs.append(job)
     return jobs
 
@@ -159,7 +161,7 @@ def test_each_worker_runs_with_one_blas_thread(tmp_path, monkeypatch):
 def _progress_without_time(root, job, folder=None):
     folder = folder or root / job.name
     return [{k: v for k, v in row.items() if k != "wall_time"}
-            for row in run.read_progress(folder / "progress.csv")]
+            for row in progress_file.read_progress(folder / "progress.csv")]
 
 
 def test_local_and_ray_backends_give_identical_runs(tmp_path):
@@ -177,12 +179,13 @@ def test_report_files_from_run_folders(tmp_path):
     (tmp_path / "runs").mkdir()
     jobs = _synthetic(tmp_path / "runs", [3, None])
     summary = reproduce.write_report(jobs, tmp_path / "runs", tmp_path, tmp_path / "videos",
-                                     "emrl reproduce --test", 1.0, figures=False)
+                                     "emrl reproduce --test", 0.0, figures=False, ran=1)
     saved = json.loads((tmp_path / "summary.json").read_text())
     assert saved["groups"] == summary["groups"] and saved["groups"][0]["solved"] == 1
     report = (tmp_path / "report.md").read_text()
     assert "`emrl reproduce --test`" in report and "| pendulum swingup | emrl" in report
-    assert (tmp_path / "curves-pendulum-swingup.png").stat().st_size > 1000
+    assert "1 of 2 runs trained by it" in report
+    assert (tmp_path / "videos" / "curves-pendulum-swingup.png").stat().st_size > 1000
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -283,7 +286,7 @@ def test_a_killed_reproduce_stops_its_workers(tmp_path):
     assert "interrupted" in process.stderr.read().decode()
     assert not _still_alive(workers)
     assert not (out / "report.md").exists()
-    episodes = [len(run.read_progress(p)) for p in out.glob("runs/*/progress.csv")]
+    episodes = [len(progress_file.read_progress(p)) for p in out.glob("runs/*/progress.csv")]
     assert episodes and max(episodes) < 60
 
 

@@ -10,6 +10,7 @@ import suite
 from emrl import cli, run
 from emrl.agent import Agent
 from emrl.presets import preset
+from suite import progress as progress_file
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +68,7 @@ def test_evaluate_prints_the_success_figures(pendulum_run, capsys):
     assert cli.main(["evaluate", str(pendulum_run)]) == 0
     printed = dict(line.split(": ", 1) for line in capsys.readouterr().out.splitlines())
     assert printed["episode"] == "2"
-    last = run.read_progress(pendulum_run / "progress.csv")[-1]
+    last = progress_file.read_progress(pendulum_run / "progress.csv")[-1]
     assert float(printed["success_fraction"]) == pytest.approx(last["success_fraction"])
     assert float(printed["mean_return"]) == pytest.approx(last["eval_mean_return"])
 
@@ -82,7 +83,7 @@ def test_existing_run_is_not_overwritten(pendulum_run, capsys):
 
 def test_same_seed_same_results_different_seed_different(tmp_path):
     def progress(seed):
-        rows = run.train(run_config(), seed, episodes=2)
+        rows = run.train(run_config(), seed, episodes=2).rows
         return [{k: v for k, v in row.items() if k != "wall_time"} for row in rows]
 
     assert progress(5) == progress(5)
@@ -104,7 +105,7 @@ def test_results_do_not_depend_on_the_blas_thread_count(tmp_path):
                         "--episodes", "2", "--seed", "4", "--out", str(out), "--no-media"],
                        check=True, env=env, capture_output=True)
         rows = [{k: v for k, v in row.items() if k != "wall_time"}
-                for row in run.read_progress(out / "progress.csv")]
+                for row in progress_file.read_progress(out / "progress.csv")]
         with np.load(out / "agent.npz", allow_pickle=False) as arrays:
             results.append((rows, {k: arrays[k] for k in arrays.files}))
     (rows_1, agent_1), (rows_2, agent_2) = results
@@ -152,8 +153,8 @@ def test_bad_train_and_evaluate_input_is_one_line(argv, message, capsys, tmp_pat
 
 def test_episodes_to_success_is_the_first_solved_episode():
     rows = [{"episode": 1, "solved": 0}, {"episode": 2, "solved": 1}, {"episode": 3, "solved": 1}]
-    assert run.episodes_to_success(rows) == 2
-    assert run.episodes_to_success(rows[:1]) is None
+    assert progress_file.episodes_to_success(rows) == 2
+    assert progress_file.episodes_to_success(rows[:1]) is None
 
 
 def test_corrupt_agent_files_are_refused(tmp_path, pendulum_run):
@@ -189,18 +190,18 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     progress = killed / "progress.csv"
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and process.poll() is None:
-        if progress.exists() and len(run.read_progress(progress)) >= 2:
+        if progress.exists() and len(progress_file.read_progress(progress)) >= 2:
             break
         time.sleep(0.05)
     assert process.poll() is None, "the run ended before it could be killed"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
-    assert len(run.read_progress(progress)) < 4
+    assert len(progress_file.read_progress(progress)) < 4
     subprocess.run(command(killed, "--resume"), check=True, capture_output=True)
 
     def without_time(path):
         return [{k: v for k, v in row.items() if k != "wall_time"}
-                for row in run.read_progress(path / "progress.csv")]
+                for row in progress_file.read_progress(path / "progress.csv")]
 
     assert without_time(killed) == without_time(whole)
     with np.load(whole / "agent.npz") as a, np.load(killed / "agent.npz") as b:
@@ -234,4 +235,4 @@ def test_non_finite_statistics_stop_training_and_keep_the_last_checkpoint(tmp_pa
     with pytest.raises(run.NumericalError, match=r"critic_v/stats.*episode 2"):
         run.train(run_config(), 0, 3, out, media=False)
     assert run.load_agent(out).episode == 1
-    assert len(run.read_progress(out / "progress.csv")) == 1
+    assert len(progress_file.read_progress(out / "progress.csv")) == 1

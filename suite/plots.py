@@ -1,4 +1,4 @@
-"""Plots made from what a run folder holds."""
+"""Plots of a learner's progress rows (suite.progress) and of maps over the state space."""
 
 from __future__ import annotations
 
