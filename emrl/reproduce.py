@@ -375,13 +375,18 @@ def write_curves(jobs: list[Job], runs: dict[str, list[dict]], out: pathlib.Path
 
     written = []
     for domain, task in dict.fromkeys((job.domain, job.task) for job in jobs):
-        curves = {}
+        curves, marks = {}, {}
         for group in groups_of([job for job in jobs if (job.domain, job.task) == (domain, task)]):
             first = group[0]
             label = ", ".join([first.preset] + [f"{k}={v}" for k, v in first.overrides])
             curves[label] = [runs[job.name] for job in group]
+            actor = first.config().actor
+            paper = PAPER_EPISODES.get((domain, task, actor))
+            if paper:
+                marks[f"paper, {actor} actor: {paper} episodes"] = paper
         written.append(plots.seed_curves(curves, out / f"curves-{domain}-{task}.png",
-                                         title=f"{domain}.{task}: median and IQR over seeds"))
+                                         title=f"{domain}.{task}: median and IQR over seeds",
+                                         marks=marks))
     return written
 
 

@@ -39,12 +39,12 @@
     <body name="upper_arm">
       <joint name="shoulder" type="hinge" axis="0 1 0" damping="0.01"/>
       <inertial pos="0 0 0.5" mass="1" diaginertia="0.083 0.083 0.083"/>
-      <geom name="upper_arm" type="capsule" fromto="0 0 0 0 0 1" size="0.05" rgba="0.2 0.4 0.8 1"
+      <geom name="upper_arm" type="capsule" fromto="0 0 0 0 0 1" size="0.14" rgba="0.2 0.4 0.8 1"
             contype="0" conaffinity="0"/>
       <body name="lower_arm" pos="0 0 1">
         <joint name="elbow" type="hinge" axis="0 1 0" damping="0.01"/>
         <inertial pos="0 0 1" mass="1" diaginertia="0.33 0.33 0.33"/>
-        <geom name="lower_arm" type="capsule" fromto="0 0 0 0 0 2" size="0.045" rgba="0.85 0.3 0.2 1"
+        <geom name="lower_arm" type="capsule" fromto="0 0 0 0 0 2" size="0.12" rgba="0.85 0.3 0.2 1"
               contype="0" conaffinity="0"/>
       </body>
     </body>

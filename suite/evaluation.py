@@ -25,8 +25,8 @@ EVALUATION_SEED = 20001213
 N_STATES = 30
 FINAL_SECONDS = 2.0
 SOLVED_FRACTION = 0.9
-_PENDULUM_ANGLE, _PENDULUM_VELOCITY = 0.2, 1.0
-_ACROBOT_ANGLE = 0.2
+SUCCESS_ANGLE = 0.2  # rad from the upright: the pendulum's angle, each acrobot link's
+_PENDULUM_VELOCITY = 1.0
 
 
 def initial_states(env, domain: str) -> tuple[np.ndarray, np.ndarray]:
@@ -46,11 +46,11 @@ def rollout_success(domain: str, qpos: np.ndarray, qvel: np.ndarray, final_steps
     """Per rollout (B, T + 1, n): did it stay in the success region for the final steps?"""
     angles = wrap_angle(qpos[:, -final_steps - 1:])
     if domain == "pendulum":
-        inside = ((np.abs(angles[..., 0]) <= _PENDULUM_ANGLE)
+        inside = ((np.abs(angles[..., 0]) <= SUCCESS_ANGLE)
                   & (np.abs(qvel[:, -final_steps - 1:, 0]) <= _PENDULUM_VELOCITY))
     else:
         links = np.stack([angles[..., 0], wrap_angle(angles[..., 0] + angles[..., 1])], axis=-1)
-        inside = (np.abs(links) <= _ACROBOT_ANGLE).all(axis=-1)
+        inside = (np.abs(links) <= SUCCESS_ANGLE).all(axis=-1)
     return inside.all(axis=1)
 
 
@@ -82,7 +82,7 @@ def evaluate(env, domain: str, policy: Callable[[np.ndarray], np.ndarray]) -> Ev
         first = rollout.Trajectory(np.arange(steps + 1) * env.control_timestep(),
                                    out["qpos"][0], out["qvel"][0], out["actions"][0],
                                    out["rewards"][0])
-        swingup = rollout.settle_time(first, _PENDULUM_ANGLE, _PENDULUM_VELOCITY)
+        swingup = rollout.settle_time(first, SUCCESS_ANGLE, _PENDULUM_VELOCITY)
         return Evaluation(float(success[1:].mean()), bool(success[0]), float(returns[0]),
                           swingup, float(returns[1:].mean()))
     return Evaluation(float(success.mean()), True, float(returns[0]), np.nan,

@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 
 from suite._gl import HELP, RenderingError  # noqa: E402
 from suite.common import wrap_angle  # noqa: E402
+from suite.evaluation import SUCCESS_ANGLE  # noqa: E402
 from suite import controllers  # noqa: E402
 from suite.rollout import Trajectory, rollout  # noqa: E402
 
@@ -83,36 +84,53 @@ def write_video(physics, trajectory: Trajectory, path, fps: int = 25, height: in
 
 
 def render_ghosts(physics, trajectory: Trajectory, n_poses: int = 16, height: int = _HEIGHT,
-                  width: int = _WIDTH) -> np.ndarray:
-    """Multi-exposure image: `n_poses` evenly spaced poses, earlier ones fading ghosts."""
+                  width: int = _WIDTH, colours=None) -> np.ndarray:
+    """Multi-exposure image: `n_poses` evenly spaced poses, earlier ones fainter ghosts, each
+    pose's links tinted by its time with the colour map `colours` (default: the links' own)."""
     indices = np.unique(np.linspace(0, len(trajectory.times) - 1, n_poses).round().astype(int))
     model = physics.model.ptr
     ghost = mujoco.MjData(model)
     option, perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
     saved = physics.data.qpos.copy()
+    times = trajectory.times[indices] - trajectory.times[0]
+    tint = (lambda k: colours(times[k] / max(times[-1], 1e-9))[:3]) if colours else None
     with _renderer(physics, height, width) as renderer:
         renderer.update_scene(_set_state(physics, trajectory.qpos[indices[-1]]), camera=_CAMERA,
                               scene_option=option)
         scene = renderer.scene
+        if tint:
+            for k in range(scene.ngeom):
+                if scene.geoms[k].category == mujoco.mjtCatBit.mjCAT_DYNAMIC:
+                    scene.geoms[k].rgba[:3] = tint(len(indices) - 1)
         alphas = np.linspace(*_GHOST_ALPHA, len(indices))
-        for index, alpha in zip(indices[:-1], alphas[:-1]):
+        for number, (index, alpha) in enumerate(zip(indices[:-1], alphas[:-1])):
             first = scene.ngeom
             mujoco.mjv_addGeoms(model, _set_state(physics, trajectory.qpos[index], ghost), option,
                                 perturb, mujoco.mjtCatBit.mjCAT_DYNAMIC, scene)
             for k in range(first, scene.ngeom):
                 scene.geoms[k].rgba[3] = alpha
+                if tint:
+                    scene.geoms[k].rgba[:3] = tint(number)
         image = renderer.render()
     _set_state(physics, saved)
     return image
 
 
-def write_ghosts(physics, trajectory: Trajectory, path, n_poses: int = 16) -> pathlib.Path:
-    """Writes the multi-exposure stroboscope PNG; returns the path."""
-    image = render_ghosts(physics, trajectory, n_poses)
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mediapy.write_image(path, image)
-    return path
+def write_ghosts(physics, trajectory: Trajectory, path, n_poses: int = 16,
+                 title: str = "") -> pathlib.Path:
+    """Writes the multi-exposure stroboscope PNG, poses coloured by time with its scale."""
+    colours = plt.get_cmap("viridis")
+    image = render_ghosts(physics, trajectory, n_poses, colours=colours)
+    figure, axis = plt.subplots(figsize=(6.4, 5.2))
+    axis.imshow(image)
+    axis.axis("off")
+    duration = trajectory.times[-1] - trajectory.times[0]
+    scale = plt.cm.ScalarMappable(plt.Normalize(0.0, duration), colours)
+    figure.colorbar(scale, ax=axis, label="time of the pose (s); earlier poses fainter",
+                    fraction=0.04, pad=0.02)
+    if title:
+        axis.set_title(title, fontsize="medium")
+    return save_figure(figure, path)
 
 
 def write_strip(physics, trajectory: Trajectory, path, interval: float = 0.25,
@@ -133,19 +151,32 @@ def write_strip(physics, trajectory: Trajectory, path, interval: float = 0.25,
     return save_figure(figure, path)
 
 
-def write_time_series(trajectory: Trajectory, path, joint_names, title: str = "") -> pathlib.Path:
-    """Writes joint angles and the control signal against time, like the paper's Fig. 4."""
+def write_time_series(trajectory: Trajectory, path, joint_names, torque_limit: float,
+                      band: float, title: str = "") -> pathlib.Path:
+    """Writes joint angles (from the upright, wrapped: a jump at +-pi is not drawn) and the
+    control signal against time, like the paper's Fig. 4, with the success band of the
+    first angle (+-`band` rad) and the torque limits."""
     times = trajectory.times - trajectory.times[0]
-    figure, (ax_angle, ax_control) = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
-    styles = ("--", ":", "-.")
+    figure, (ax_angle, ax_control) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    ax_angle.axhspan(-band, band, color="C2", alpha=0.2, lw=0,
+                     label=f"success band, |{joint_names[0].split()[0]}| <= {band:g} rad")
+    styles = ("-", "--", ":")
     for k, name in enumerate(joint_names):
-        ax_angle.plot(times, wrap_angle(trajectory.qpos[:, k]), styles[k % 3], label=name)
-    ax_angle.axhline(0.0, color="0.7", lw=0.8)
-    ax_angle.set_ylabel("joint angle (rad)")
-    ax_angle.legend(loc="upper right")
-    ax_control.plot(times[1:], trajectory.actions[:, 0], "-", color="k", label="torque")
+        angle = wrap_angle(trajectory.qpos[:, k])
+        angle[1:][np.abs(np.diff(angle)) > np.pi] = np.nan  # the wrap, not a motion
+        ax_angle.plot(times, angle, styles[k % 3], color=f"C{k}", label=name)
+    ax_angle.axhline(0.0, color="0.5", lw=0.8, label="upright")
+    ax_angle.set_ylabel("angle from upright (rad)")
+    if np.nanmax(np.abs(wrap_angle(trajectory.qpos))) > 1.0:  # a swing: the whole circle
+        ax_angle.set_ylim(-np.pi - 0.2, np.pi + 0.2)
+    ax_angle.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    ax_control.plot(times[1:], trajectory.actions[:, 0], "-", color="k", label="torque u")
+    for sign in (1, -1):
+        ax_control.axhline(sign * torque_limit, color="C3", ls="--", lw=1,
+                           label=f"limits +-{torque_limit:g} N m" if sign > 0 else None)
     ax_control.set_ylabel("control u (N m)")
     ax_control.set_xlabel("time (s)")
+    ax_control.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     if title:
         ax_angle.set_title(title, fontsize="medium")  # a run's title fits the figure's width
     return save_figure(figure, path)
@@ -173,11 +204,11 @@ def write_media(env, trajectory: Trajectory, domain: str, title: str,
     if strobe is not None:
         strobe = pathlib.Path(strobe)
         written.append(write_strip(env.physics, trajectory, strobe,
-                                             interval=_STRIP_INTERVAL[domain], title=title))
-        written.append(write_ghosts(env.physics, trajectory, ghosts_path(strobe)))
+                                   interval=_STRIP_INTERVAL[domain], title=title))
+        written.append(write_ghosts(env.physics, trajectory, ghosts_path(strobe), title=title))
     if plot is not None:
         written.append(write_time_series(trajectory, plot, _JOINT_NAMES[domain],
-                                                   title=title))
+                                         env.physics.torque_limit(), SUCCESS_ANGLE, title))
     return written
 
 

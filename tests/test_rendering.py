@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import matplotlib
 import mediapy
 import numpy as np
 import pytest
@@ -49,10 +50,24 @@ def test_ghosts_show_more_than_one_pose(swingup):
     assert changed.mean() > 0.005
 
 
+def test_ghosts_are_tinted_by_time(swingup):
+    """With a colour map, a pose takes the map's colour at its time: the single pose, at
+    t = 0, turns viridis' purple, where the untinted rod is blue."""
+    env, trajectory = swingup
+    plain = rendering.render_ghosts(env.physics, trajectory, n_poses=1, height=120, width=160)
+    tinted = rendering.render_ghosts(env.physics, trajectory, n_poses=1, height=120, width=160,
+                                     colours=matplotlib.colormaps["viridis"])
+    link = np.abs(tinted.astype(int) - plain.astype(int)).sum(axis=2) > 60
+    assert link.mean() > 0.002
+    red, green, blue = tinted[link].astype(float).mean(axis=0)
+    assert red > green and blue > green  # viridis(0) is purple: (68, 1, 84)
+
+
 def test_strip_and_time_series_are_written(swingup, tmp_path):
     env, trajectory = swingup
     strip = mediapy.read_image(rendering.write_strip(env.physics, trajectory, tmp_path / "s.png"))
-    plot = mediapy.read_image(rendering.write_time_series(trajectory, tmp_path / "t.png", ["q"]))
+    plot = mediapy.read_image(rendering.write_time_series(trajectory, tmp_path / "t.png", ["q"],
+                                                          torque_limit=5.0, band=0.2))
     assert strip.shape[1] > strip.shape[0] and strip.std() > 10
     assert plot.std() > 10
 

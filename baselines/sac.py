@@ -8,7 +8,7 @@ DIR`, the runs of an `emrl reproduce --out DIR` of the same tasks and seeds go i
 Needs the baselines extra (`pip install -e ".[baselines]"`).
 
     emrl reproduce --presets emrl --seeds 5 --first-seed 60 --no-figures --out runs/em
-    python benchmarks/sac_baseline.py --seeds 5 --first-seed 60 --out runs/sac --compare runs/em
+    python baselines/sac.py --seeds 5 --first-seed 60 --out runs/sac --compare runs/em
 """
 
 from __future__ import annotations
