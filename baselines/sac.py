@@ -1,14 +1,16 @@
 """Stable-Baselines3's SAC on the suite's tasks, scored exactly as the EM learner is.
 
 Each run trains SAC through the gymnasium interface (`suite.gym`) from the `emrl` preset's
-training starts, evaluates SAC's deterministic policy after every episode with
-`suite.evaluation` (the same fixed starts and success rule as `emrl train`), and writes
+training starts (the acrobot's: a fresh start after each fall, as its `restarts`; a fall is a
+terminal state), evaluates SAC's deterministic policy after every episode (the task's time
+limit of steps, 700 or 1000) with `suite.evaluation` (the same fixed starts and success rule as
+`emrl train`), and writes
 OUT/DOMAIN-TASK-sac-seedS/progress.csv with the columns of `suite.progress`. With `--compare
 DIR`, the runs of an `emrl reproduce --out DIR` of the same tasks and seeds go in the table too.
 Needs the baselines extra (`pip install -e ".[baselines]"`).
 
-    emrl reproduce --presets emrl --seeds 5 --first-seed 60 --no-figures --out runs/em
-    python baselines/sac.py --seeds 5 --first-seed 60 --out runs/sac --compare runs/em
+    emrl reproduce --presets emrl --seeds 5 --first-seed 500 --no-figures --out runs/em
+    python baselines/sac.py --seeds 5 --first-seed 500 --out runs/sac --compare runs/em
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import multiprocessing
 import pathlib
 import time
 
+import gymnasium
 import numpy as np
 
 from emrl import presets
@@ -51,6 +54,21 @@ class Args:
         return f"{self.domain}-{self.task}-sac-seed{self.seed}"
 
 
+class Restarts(gymnasium.Wrapper):
+    """Ends an episode, terminal, when the task's fall rule holds, so that the next one starts
+    afresh: the emrl preset's `restarts` at its `fall_angle`."""
+
+    def __init__(self, env: gymnasium.Env, fallen, angle: float):
+        super().__init__(env)
+        self.fallen, self.angle = fallen, angle
+
+    def step(self, action):
+        """The task's step, terminated at a fall."""
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        return (observation, reward, terminated or self.fallen(observation, self.angle),
+                truncated, info)
+
+
 def train_sac(args: Args, out: pathlib.Path) -> pathlib.Path:
     """Trains one SAC run into `out/args.name`; returns the folder."""
     import torch
@@ -65,14 +83,18 @@ def train_sac(args: Args, out: pathlib.Path) -> pathlib.Path:
     torch.set_num_threads(1)  # one core per run, as emrl's workers
     folder = out / args.name
     folder.mkdir(parents=True, exist_ok=True)
-    init = presets.preset(args.domain, args.task, "emrl").train_init
+    preset = presets.preset(args.domain, args.task, "emrl")
+    init = preset.train_init
     env = suite.gym.make(args.domain, args.task, **({} if init == "default" else {"init": init}))
     limit = float(env.action_space.high[0])
-    env = RescaleAction(env, -1.0, 1.0)  # SAC's squashed actions, as SB3 advises
     steps = int(round(env.unwrapped._env._step_limit))
+    if preset.restarts:
+        env = Restarts(env, suite.fall_rule(args.domain), preset.fall_angle)
+    env = RescaleAction(env, -1.0, 1.0)  # SAC's squashed actions, as SB3 advises
     eval_env = suite.load(args.domain, args.task)
     (folder / "config.json").write_text(json.dumps(
-        {**dataclasses.asdict(args), "train_init": init, "torch": torch.__version__}, indent=2))
+        {**dataclasses.asdict(args), "train_init": init, "restarts": preset.restarts,
+         "fall_angle": preset.fall_angle, "torch": torch.__version__}, indent=2))
 
     def policy(states: np.ndarray) -> np.ndarray:
         return model.predict(states, deterministic=True)[0] * limit
@@ -86,7 +108,7 @@ def train_sac(args: Args, out: pathlib.Path) -> pathlib.Path:
 
         def _on_step(self) -> bool:
             self.episode_return += float(self.locals["rewards"][0])
-            if self.locals["dones"][0]:
+            if self.num_timesteps % steps == 0:
                 result = evaluation.evaluate(eval_env, args.domain, policy)
                 rows.append({"episode": len(rows) + 1, "train_return": self.episode_return,
                              **progress_file.evaluation_row(result),
@@ -110,14 +132,13 @@ def _train_in(item: tuple[Args, pathlib.Path]) -> str:
 def summary_row(label: str, runs: list[list[dict]], budget: int) -> str:
     """One table row: episodes to success, solved, steadiness, swing-up, cost per episode."""
     solved = [progress_file.episodes_to_success(rows) for rows in runs]
-    filled = np.array([np.inf if e is None else e for e in solved], float)
-    median = np.median(filled)
+    median = progress_file.order_statistic([np.inf if e is None else e for e in solved], 0.5)
     found = [e for e in solved if e is not None]
     spread = f"{min(found)}-{max(found)}" if found else "-"
-    last = np.mean([np.mean([r["success_fraction"] for r in rows[-10:]]) for rows in runs])
+    last = np.mean([progress_file.last_success(rows) for rows in runs])
     swingup = np.median([rows[-1]["swingup_time"] for rows in runs])  # nan: the acrobot
     per_episode = np.mean([rows[-1]["wall_time"] / len(rows) for rows in runs])
-    return (f"| {label} | {'never' if np.isinf(median) else f'{median:g}'} ({spread}) | "
+    return (f"| {label} | {progress_file.format_episodes(median)} ({spread}) | "
             f"{len(found)} / {len(runs)} within {budget} | {last:.2f} | "
             f"{'-' if np.isnan(swingup) else f'{swingup:.2f}'} | {per_episode:.2f} |")
 
@@ -135,7 +156,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
                         help="comma-separated DOMAIN/TASK")
     parser.add_argument("--seeds", type=int, default=5, help="seeds per task")
-    parser.add_argument("--first-seed", type=int, default=60, help="the first seed")
+    parser.add_argument("--first-seed", type=int, default=500,
+                        help="the first seed (500 and up: never used to choose a value)")
     parser.add_argument("--episodes", type=int, default=40, help="episodes per run")
     parser.add_argument("--workers", type=int, default=2, help="runs at once")
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/sac"))

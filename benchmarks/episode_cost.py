@@ -135,6 +135,10 @@ def main() -> None:
         learner = medians["critic"] + medians["actor"]
         per_step = learner / result["control_steps"] / (raw / result["physics_steps"])
         print(f"  learner (critic + actor) per control step: {per_step:.0f} raw mj_steps")
+        rollouts = len(evaluation.initial_states(suite.load(domain, task), domain)[0])
+        contained = raw * rollouts  # the raw mj_steps of the evaluation's rollouts
+        print(f"  evaluation ({rollouts} rollouts): {medians['evaluation'] / contained:.2f} x "
+              f"the raw mj_steps it contains")
 
 
 if __name__ == "__main__":

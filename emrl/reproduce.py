@@ -37,7 +37,6 @@ from suite import progress as progress_file
 BACKENDS = ("local", "ray")
 _WATCH_SECONDS = 1.0  # how often the local backend checks that its workers are alive
 MAX_NAME = 200  # characters of a run folder name: file systems allow 255 bytes
-LAST_EPISODES = 10  # the report's steadiness: mean success over each run's last 10 episodes
 PAPER_EPISODES = {("pendulum", "swingup", "softmax"): 17, ("acrobot", "balance", "softmax"): 18,
                   ("pendulum", "swingup", "gradient"): 40, ("acrobot", "balance", "gradient"): 37}
 
@@ -221,7 +220,9 @@ def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
                      object_store_memory=100 * 1024**2)
     try:
-        task = ray.remote(num_cpus=1, max_retries=0)(_run_job_files)
+        # A task whose worker or node dies runs again (its run restarts from the files it was
+        # given); its result is written once, by this process, when it first returns.
+        task = ray.remote(num_cpus=1, max_retries=3)(_run_job_files)
         pending = {}
         for job in jobs:
             folder = root / job.name
@@ -231,7 +232,14 @@ def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             job = pending.pop(ready[0])
-            _write_files(root / job.name, ray.get(ready[0]))
+            try:
+                files = ray.get(ready[0])
+            except ray.exceptions.RayError as error:
+                cause = str(error).strip().splitlines()[-1] if str(error).strip() else ""
+                raise RuntimeError(f"{job.name} failed on Ray ({type(error).__name__}: "
+                                   f"{cause}); the finished runs are kept: run the same "
+                                   "command to go on") from None
+            _write_files(root / job.name, files)
             done(job)
     finally:
         if started:
@@ -264,23 +272,8 @@ def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers
 
 
 # --------------------------------------------------------------------- aggregation
-def order_statistic(values: Iterable[float], quantile: float) -> float:
-    """Linear-interpolated quantile where values may be inf (a run never solved)."""
-    ordered = np.sort(np.asarray(list(values), dtype=float))
-    position = quantile * (ordered.size - 1)
-    low, high = math.floor(position), math.ceil(position)
-    if low == high or ordered[high] == ordered[low]:
-        return float(ordered[low])
-    return float(ordered[low] + (position - low) * (ordered[high] - ordered[low]))
-
-
 def _episodes(value: float) -> float | None:
     return None if math.isinf(value) else value
-
-
-def last_success(rows: list[dict], episodes: int = LAST_EPISODES) -> float:
-    """Mean success fraction over a run's last `episodes` episodes: how steady it ends."""
-    return float(np.mean([row["success_fraction"] for row in rows[-episodes:]]))
 
 
 def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
@@ -296,13 +289,14 @@ def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
         "actor": actor, "overrides": dict(first.overrides),
         "seeds": [job.seed for job in jobs], "episodes": first.episodes,
         "episodes_to_success": solved,
-        "median": _episodes(order_statistic(filled, 0.5)),
-        "q1": _episodes(order_statistic(filled, 0.25)),
-        "q3": _episodes(order_statistic(filled, 0.75)),
+        "median": _episodes(progress_file.order_statistic(filled, 0.5)),
+        "q1": _episodes(progress_file.order_statistic(filled, 0.25)),
+        "q3": _episodes(progress_file.order_statistic(filled, 0.75)),
         "solved": sum(e is not None for e in solved),
         "episodes_sum": sum(unsolved if e is None else e for e in solved),
         "median_final_success": float(np.median([r["success_fraction"] for r in finals])),
-        "mean_last_success": float(np.mean([last_success(runs[job.name]) for job in jobs])),
+        "mean_last_success": float(np.mean([progress_file.last_success(runs[job.name])
+                                            for job in jobs])),
         "median_final_return": float(np.median([r["eval_mean_return"] for r in finals])),
         "mean_wall_time": float(np.mean([r["wall_time"] for r in finals])),
         "paper": PAPER_EPISODES.get((first.domain, first.task, actor)),
@@ -337,7 +331,7 @@ def aggregate(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     per_run = [{"name": job.name, "seed": job.seed, "group": index,
                 "episodes_to_success": progress_file.episodes_to_success(runs[job.name]),
                 "final_success": runs[job.name][-1]["success_fraction"],
-                "last_success": last_success(runs[job.name]),
+                "last_success": progress_file.last_success(runs[job.name]),
                 "final_return": runs[job.name][-1]["eval_mean_return"],
                 "final_hanging_return": runs[job.name][-1]["hanging_return"],
                 "final_swingup_time": runs[job.name][-1]["swingup_time"]}
@@ -345,20 +339,15 @@ def aggregate(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     return {"groups": groups, "runs": per_run}
 
 
-def format_episodes(value: float | None) -> str:
-    """An episodes-to-success figure as the tables print it: "never" for None or inf."""
-    return "never" if value is None or math.isinf(value) else f"{value:g}"
-
-
 def results_table(groups: list[dict]) -> str:
     """The Markdown table of episodes-to-success per group, the paper's numbers beside."""
     lines = ["| task | preset | settings | episodes to success: median (IQR), sum | "
              "solved within budget | median final success | mean success, last "
-             f"{LAST_EPISODES} episodes | paper |",
+             f"{progress_file.LAST_EPISODES} episodes | paper |",
              "|---|---|---|---|---|---|---|---|"]
     for g in groups:
         settings = ", ".join(f"{k}={v}" for k, v in g["overrides"].items()) or "-"
-        median, q1, q3 = (format_episodes(g[key]) for key in ("median", "q1", "q3"))
+        median, q1, q3 = (progress_file.format_episodes(g[key]) for key in ("median", "q1", "q3"))
         lines.append(
             f"| {g['domain']} {g['task']} | {g['preset']} | {settings} | "
             f"{median} ({q1}-{q3}), {g['episodes_sum']} | "
@@ -455,9 +444,9 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
     lines += ["", "## Runs", "", "Final = after the last episode; hanging = the deterministic "
               "actor from hanging still (pendulum only).", "",
               "| run | episodes to success | final success | mean success, last "
-              f"{LAST_EPISODES} episodes | final return | final hanging return | final "
+              f"{progress_file.LAST_EPISODES} episodes | final return | final hanging return | final "
               "swing-up time (s) |", "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['name']} | {format_episodes(r['episodes_to_success'])} | "
+    lines += [f"| {r['name']} | {progress_file.format_episodes(r['episodes_to_success'])} | "
               f"{r['final_success']:.2f} | {r['last_success']:.2f} | {r['final_return']:.1f} | "
               + (f"{r['final_hanging_return']:.1f} | {r['final_swingup_time']:.2f} |"
                  if r["name"].startswith("pendulum") else "- | - |")

@@ -2,17 +2,23 @@
 
 `progress.csv` has the columns `episode`, `train_return`, the evaluation after the episode
 (EVALUATION_FIELDS, from `suite.evaluation.evaluate`), the learner's own columns, then
-`wall_time` (seconds since the run started).
+`wall_time` (seconds since the run started). The summaries below (episodes to success, its
+quantiles over seeds, steadiness) are those every table of the project prints.
 """
 
 from __future__ import annotations
 
 import csv
+import math
 import os
 import pathlib
+from typing import Iterable
+
+import numpy as np
 
 from suite.evaluation import Evaluation
 
+LAST_EPISODES = 10  # steadiness: mean success over each run's last 10 episodes
 EVALUATION_FIELDS = ("solved", "success_fraction", "hanging_success", "hanging_return",
                      "swingup_time", "eval_mean_return")
 
@@ -61,3 +67,23 @@ def episodes_to_success(rows: list[dict]) -> int | None:
         if row["solved"]:
             return int(row["episode"])
     return None
+
+
+def order_statistic(values: Iterable[float], quantile: float) -> float:
+    """Linear-interpolated quantile where values may be inf (a run never solved)."""
+    ordered = np.sort(np.asarray(list(values), dtype=float))
+    position = quantile * (ordered.size - 1)
+    low, high = math.floor(position), math.ceil(position)
+    if low == high or ordered[high] == ordered[low]:
+        return float(ordered[low])
+    return float(ordered[low] + (position - low) * (ordered[high] - ordered[low]))
+
+
+def last_success(rows: list[dict], episodes: int = LAST_EPISODES) -> float:
+    """Mean success fraction over a run's last `episodes` episodes: how steady it ends."""
+    return float(np.mean([row["success_fraction"] for row in rows[-episodes:]]))
+
+
+def format_episodes(value: float | None) -> str:
+    """An episodes-to-success figure as the tables print it: "never" for None or inf."""
+    return "never" if value is None or math.isinf(value) else f"{value:g}"

@@ -4,6 +4,7 @@ import dataclasses
 from typing import Callable
 
 import mujoco
+from mujoco import rollout as mujoco_rollout
 import numpy as np
 from dm_control.rl import control
 
@@ -78,61 +79,53 @@ def observation_vector(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
     return np.concatenate([wrap_angle(qpos), qvel], axis=-1)
 
 
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS  # the state mujoco.rollout steps from
+
+
 def batch_rollout(env: control.Environment, policy: Callable[[np.ndarray], np.ndarray],
                   qpos0: np.ndarray, qvel0: np.ndarray, n_steps: int) -> dict[str, np.ndarray]:
-    """Runs a batch policy from B initial states on copies of `env`'s model, raw MuJoCo.
+    """Runs a batch policy from B initial states on `env`'s model, raw MuJoCo.
 
     `policy` maps observation vectors (B, nq + nv) (see `observation_vector`) to actions
-    (B, nu); each action is clipped to the actuator range and held for one control step.
-    Returns "qpos" (B, n_steps + 1, nq), "qvel", "actions" (B, n_steps, nu) and "rewards"
-    (B, n_steps), the task's reward of each state after its step.
+    (B, nu); each action is clipped to the actuator range and held for one control step, all
+    B starts stepped by one call of `mujoco.rollout` a control step, so that no Python work
+    a step grows with B. Returns "qpos" (B, n_steps + 1, nq), "qvel", "actions" (B, n_steps,
+    nu) and "rewards" (B, n_steps), the task's reward of each state after its step.
     """
-    model = env.physics.model.ptr
-    spare = _spare_data(env.physics, model)
-    datas = [spare.pop() for _ in range(min(qpos0.shape[0], len(spare)))]
-    for data in datas:
-        mujoco.mj_resetData(model, data)  # as a fresh MjData: mj_makeData resets it too
-    datas += [mujoco.MjData(model) for _ in range(qpos0.shape[0] - len(datas))]
-    try:
-        return _run_batch(env, policy, model, datas, qpos0, qvel0, n_steps)
-    finally:
-        spare.extend(datas)
-
-
-def _spare_data(physics, model) -> list:
-    """The MjData of `model` that batch rollouts on `physics` made and gave back.
-
-    Made afresh each call, thousands a call (the critic benchmark's Monte Carlo) grew the
-    heap by ~0.4 MB a rollout, never returned, until 24 GB ran out; reused, they stay.
-    """
-    owner, spare = getattr(physics, "_spare_rollout_data", (None, []))
-    if owner is not model:
-        spare = []
-        physics._spare_rollout_data = (model, spare)
-    return spare
-
-
-def _run_batch(env, policy, model, datas: list, qpos0: np.ndarray, qvel0: np.ndarray,
-               n_steps: int) -> dict[str, np.ndarray]:
-    """`batch_rollout` on the MjData given, one a start."""
     physics = env.physics
-    n_sub_steps = int(round(env.control_timestep() / physics.timestep()))
+    model = physics.model.ptr
+    n_sub = int(round(env.control_timestep() / physics.timestep()))
     low, high = model.actuator_ctrlrange[:, 0], model.actuator_ctrlrange[:, 1]
-    batch = qpos0.shape[0]
-    qpos = np.empty((batch, n_steps + 1, model.nq))
-    qvel = np.empty((batch, n_steps + 1, model.nv))
+    batch, nq, nv = qpos0.shape[0], model.nq, model.nv
+    qpos = np.empty((batch, n_steps + 1, nq))
+    qvel = np.empty((batch, n_steps + 1, nv))
     actions = np.empty((batch, n_steps, model.nu))
     qpos[:, 0], qvel[:, 0] = qpos0, qvel0
-    for data, q, v in zip(datas, qpos0, qvel0):
-        data.qpos[:], data.qvel[:] = q, v
-    views = [(data, data.ctrl, data.qpos, data.qvel) for data in datas]  # made once, not per step
+    state = np.zeros((batch, mujoco.mj_stateSize(model, _FULL)))
+    first = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)  # qpos, then qvel
+    state[:, first:first + nq], state[:, first + nq:first + nq + nv] = qpos0, qvel0
+    held = np.empty((batch, n_sub, model.nu))
+    after = np.empty((batch, n_sub, state.shape[1]))
+    roller, data = _roller(physics, model)
+    models = [model] * batch
     for step in range(n_steps):
         action = np.clip(policy(observation_vector(qpos[:, step], qvel[:, step])), low, high)
         actions[:, step] = action
-        for b, (data, ctrl, data_qpos, data_qvel) in enumerate(views):
-            ctrl[:] = action[b]
-            for _ in range(n_sub_steps):
-                mujoco.mj_step(model, data)
-            qpos[b, step + 1], qvel[b, step + 1] = data_qpos, data_qvel
+        held[:] = action[:, None, :]
+        roller.rollout(models, [data], state, held, nstep=n_sub, skip_checks=True, state=after)
+        state[:] = after[:, -1]
+        qpos[:, step + 1] = state[:, first:first + nq]
+        qvel[:, step + 1] = state[:, first + nq:first + nq + nv]
     rewards = env.task.reward_of_states(wrap_angle(qpos[:, 1:]), qvel[:, 1:])
     return {"qpos": qpos, "qvel": qvel, "actions": actions, "rewards": rewards}
+
+
+def _roller(physics, model) -> tuple:
+    """A single-thread `mujoco.rollout.Rollout` and an MjData of `model`, made once per
+    physics and kept on it: made afresh each call, thousands a call (the critic benchmark's
+    Monte Carlo), MjData grew the heap by ~0.4 MB a rollout until 24 GB ran out."""
+    owner, roller, data = getattr(physics, "_batch_rollout", (None, None, None))
+    if owner is not model:
+        roller, data = mujoco_rollout.Rollout(nthread=0), mujoco.MjData(model)
+        physics._batch_rollout = (model, roller, data)
+    return roller, data

@@ -34,3 +34,20 @@ def test_run_names_and_training_starts_follow_the_preset():
     assert sac.Args("pendulum", "swingup", 61).name == "pendulum-swingup-sac-seed61"
     assert sac.SAC_COLUMNS[:2] == ("episode", "train_return")
     assert sac.SAC_COLUMNS[-1] == "wall_time"
+
+
+def test_restarts_end_an_episode_at_a_fall():
+    """The acrobot's wrapper terminates at the fall rule's angle and not before."""
+    import numpy as np
+
+    import suite
+    import suite.gym
+
+    env = sac.Restarts(suite.gym.make("acrobot", "balance"), suite.fall_rule("acrobot"), 0.5)
+    env.reset(seed=0)
+    steps, terminated, truncated = 0, False, False
+    while not (terminated or truncated):
+        observation, _, terminated, truncated, _ = env.step(np.zeros(1))
+        steps += 1
+    assert terminated and not truncated and np.abs(observation[:2]).max() > 0.5
+    assert steps < 1000  # falls before the 10 s limit

@@ -40,11 +40,11 @@ def _synthetic(tmp_path, solved, preset="emrl"):
 
 
 def test_order_statistic_interpolates_and_keeps_never():
-    assert reproduce.order_statistic([4, 8, 12], 0.5) == 8
-    assert reproduce.order_statistic([4, 8, 12], 0.25) == 6
-    assert reproduce.order_statistic([5, 10, 20, math.inf], 0.5) == 15
-    assert reproduce.order_statistic([5, 10, 20, math.inf], 0.75) == math.inf
-    assert reproduce.order_statistic([math.inf, math.inf], 0.5) == math.inf
+    assert progress_file.order_statistic([4, 8, 12], 0.5) == 8
+    assert progress_file.order_statistic([4, 8, 12], 0.25) == 6
+    assert progress_file.order_statistic([5, 10, 20, math.inf], 0.5) == 15
+    assert progress_file.order_statistic([5, 10, 20, math.inf], 0.75) == math.inf
+    assert progress_file.order_statistic([math.inf, math.inf], 0.5) == math.inf
 
 
 def test_aggregate_gives_medians_iqr_and_solved_counts(tmp_path):
@@ -69,7 +69,7 @@ def test_aggregate_gives_medians_iqr_and_solved_counts(tmp_path):
 
 def test_the_last_success_is_the_mean_over_the_last_ten_episodes():
     rows = _rows(solved_at=13, episodes=20)  # 0.5 through episode 12, then 1.0
-    assert reproduce.last_success(rows) == pytest.approx((2 * 0.5 + 8 * 1.0) / 10)
+    assert progress_file.last_success(rows) == pytest.approx((2 * 0.5 + 8 * 1.0) / 10)
 
 
 def test_representative_is_the_median_seed(tmp_path):

@@ -1,5 +1,6 @@
 """The suite's physics against the equations of motion, and the tasks' contracts."""
 
+import mujoco
 import numpy as np
 import pytest
 from dm_control import mujoco as dm_mujoco
@@ -192,7 +193,9 @@ def test_unknown_names_list_the_valid_ones():
     assert ("pendulum", "swingup") in suite.ALL_TASKS and ("acrobot", "balance") in suite.ALL_TASKS
 
 
-def test_batch_rollouts_reuse_their_mujoco_data_and_give_the_same_trajectories():
+def test_batch_rollouts_are_mj_steps_and_reuse_their_mujoco_data():
+    """A batch rollout equals stepping each start by hand with mj_step, to the bit; a second
+    call reuses the same MjData (none made per call) and gives the same trajectories."""
     env = suite.load("acrobot", "balance")
     qpos0 = np.random.default_rng(0).uniform(-0.3, 0.3, (6, 2))
     qvel0 = np.zeros((6, 2))
@@ -201,10 +204,18 @@ def test_batch_rollouts_reuse_their_mujoco_data_and_give_the_same_trajectories()
         return -10.0 * observations[:, 1:2]
 
     first = rollout.batch_rollout(env, policy, qpos0, qvel0, 50)
-    spare = list(env.physics._spare_rollout_data[1])
-    assert len(spare) == 6
-    again = rollout.batch_rollout(env, policy, qpos0[:4], qvel0[:4], 50)  # 4 of the 6, reset
-    reused = env.physics._spare_rollout_data[1]
-    assert len(reused) == 6 and all(any(data is old for old in spare) for data in reused)
+    model = env.physics.model.ptr
+    data = mujoco.MjData(model)
+    data.qpos[:], data.qvel[:] = qpos0[3], qvel0[3]
+    for step in range(50):
+        data.ctrl[:] = np.clip(policy(rollout.observation_vector(data.qpos, data.qvel)[None]),
+                               -20.0, 20.0)[0]
+        for _ in range(2):  # two physics steps a control step
+            mujoco.mj_step(model, data)
+        np.testing.assert_array_equal(first["qpos"][3, step + 1], data.qpos)
+        np.testing.assert_array_equal(first["qvel"][3, step + 1], data.qvel)
+    kept = env.physics._batch_rollout
+    again = rollout.batch_rollout(env, policy, qpos0[:4], qvel0[:4], 50)
+    assert env.physics._batch_rollout[2] is kept[2]
     for key in ("qpos", "qvel", "actions", "rewards"):
         np.testing.assert_array_equal(again[key], first[key][:4])

@@ -1,0 +1,110 @@
+"""`emrl reproduce --backend ray --address` against a real Ray cluster: a head and a separate
+worker node started as processes with `ray start`, as on a machine room's nodes.
+
+One test checks that the cluster's runs equal the local backend's; the other kills a process
+running a task mid-run and checks that the reproduction still completes, every run once.
+"""
+
+import os
+import pathlib
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from suite import progress as progress_file
+
+pytest.importorskip("ray", reason="the ray extra is not installed (pip install -e '.[ray]')")
+
+RAY = pathlib.Path(sys.executable).with_name("ray")
+EMRL = pathlib.Path(sys.executable).with_name("emrl")
+TASK_TITLE = b"ray::_run_job_files"  # the process title Ray gives a worker running a task
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A Ray head (1 CPU) and a worker node (1 CPU) on this machine; yields the address."""
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    env.pop("RAY_ADDRESS", None)
+    common = ["--num-cpus", "1", "--disable-usage-stats"]
+    subprocess.run([RAY, "start", "--head", "--node-ip-address", "127.0.0.1", "--port",
+                    str(port), "--include-dashboard", "false", *common], env=env, check=True,
+                   capture_output=True, timeout=120)
+    try:
+        subprocess.run([RAY, "start", "--address", address, "--node-ip-address", "127.0.0.1",
+                        *common], env=env, check=True, capture_output=True, timeout=120)
+        yield address
+    finally:
+        subprocess.run([RAY, "stop", "--force"], env=env, capture_output=True, timeout=120)
+
+
+def _reproduce(out: pathlib.Path, *options: str, seeds: int = 2,
+               episodes: int = 2) -> subprocess.Popen:
+    return subprocess.Popen(
+        [EMRL, "reproduce", "--tasks", "pendulum/swingup", "--presets", "emrl", "--seeds",
+         str(seeds), "--episodes", str(episodes), "--no-figures", "--out", str(out), *options],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _rows(out: pathlib.Path) -> dict[str, list[dict]]:
+    return {folder.name: [{k: v for k, v in row.items() if k != "wall_time"}
+                          for row in progress_file.read_progress(folder / "progress.csv")]
+            for folder in sorted((out / "runs").iterdir())}
+
+
+def _task_processes() -> list[int]:
+    """The PIDs of processes running a reproduce task (by their title)."""
+    pids = []
+    for entry in pathlib.Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and (entry / "cmdline").read_bytes().startswith(TASK_TITLE):
+                pids.append(int(entry.name))
+        except OSError:
+            continue
+    return pids
+
+
+def test_cluster_runs_equal_the_local_backends(cluster, tmp_path):
+    """The same runs on the two-node cluster and on the local process pool, row for row."""
+    remote = _reproduce(tmp_path / "ray", "--backend", "ray", "--address", cluster)
+    local = _reproduce(tmp_path / "local", "--workers", "1")
+    for process in (remote, local):
+        _, err = process.communicate(timeout=600)
+        assert process.returncode == 0, err.decode()[-2000:]
+    assert len(_rows(tmp_path / "ray")) == 2
+    assert _rows(tmp_path / "ray") == _rows(tmp_path / "local")
+
+
+def test_a_killed_worker_loses_no_run(cluster, tmp_path):
+    """A worker process killed while it trains: Ray runs its task again, every run ends
+    with all its episodes, once, equal to the same runs on the local backend."""
+    remote = _reproduce(tmp_path / "ray", "--backend", "ray", "--address", cluster, seeds=3,
+                        episodes=4)
+    deadline, killed = time.monotonic() + 300, None
+    while killed is None and time.monotonic() < deadline and remote.poll() is None:
+        running = _task_processes()
+        if running:
+            time.sleep(2.0)  # mid-run: the task has started training
+            killed = running[0]
+            os.kill(killed, signal.SIGKILL)
+        time.sleep(0.2)
+    _, err = remote.communicate(timeout=600)
+    assert killed is not None, "no task process was seen to kill"
+    assert remote.returncode == 0, err.decode()[-2000:]
+    local = _reproduce(tmp_path / "local", "--workers", "2", seeds=3, episodes=4)
+    local.communicate(timeout=600)
+    rows = _rows(tmp_path / "ray")
+    assert sorted(rows) == [f"pendulum-swingup-emrl-seed{seed}" for seed in range(3)]
+    assert all(len(runs) == 4 for runs in rows.values())
+    assert rows == _rows(tmp_path / "local")
