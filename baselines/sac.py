@@ -129,8 +129,10 @@ def _train_in(item: tuple[Args, pathlib.Path]) -> str:
     return args.name
 
 
-def summary_row(label: str, runs: list[list[dict]], budget: int) -> str:
-    """One table row: episodes to success, solved, steadiness, swing-up, cost per episode."""
+def summary_row(label: str, runs: list[list[dict]]) -> str:
+    """One table row: episodes to success, solved within the runs' episodes, steadiness,
+    swing-up, cost per episode."""
+    budget = min(len(rows) for rows in runs)
     solved = [progress_file.episodes_to_success(rows) for rows in runs]
     median = progress_file.order_statistic([np.inf if e is None else e for e in solved], 0.5)
     found = [e for e in solved if e is not None]
@@ -143,12 +145,12 @@ def summary_row(label: str, runs: list[list[dict]], budget: int) -> str:
             f"{'-' if np.isnan(swingup) else f'{swingup:.2f}'} | {per_episode:.2f} |")
 
 
-def table(groups: dict[str, list[list[dict]]], budget: int) -> str:
+def table(groups: dict[str, list[list[dict]]]) -> str:
     """The Markdown table of every group (label -> each seed's progress rows)."""
     lines = ["| learner | episodes to success: median (range) | solved | mean success, last "
              "10 episodes | final swing-up from hanging still, median (s) | wall time per "
              "episode (s) |", "|---|---|---|---|---|---|"]
-    return "\n".join(lines + [summary_row(label, runs, budget) for label, runs in groups.items()])
+    return "\n".join(lines + [summary_row(label, runs) for label, runs in groups.items()])
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -187,7 +189,7 @@ def main(argv: list[str] | None = None) -> None:
                 options.compare / "runs" / f"{domain}-{task}-emrl-seed{seed}" / "progress.csv")
                 for seed in seeds]
         print(f"\n{domain}.{task}, seeds {seeds.start}-{seeds.stop - 1}\n")
-        print(table(groups, options.episodes))
+        print(table(groups))
 
 
 def _finished(folder: pathlib.Path, episodes: int) -> bool:

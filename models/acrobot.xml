@@ -34,6 +34,8 @@
     <geom name="backdrop" type="plane" pos="0 0.2 0" zaxis="0 -1 0" size="8 8 0.1" material="grid"
           contype="0" conaffinity="0"/>
     <camera name="front" pos="0 -9 0.5" xyaxes="1 0 0 0 0 1"/>
+    <!-- Closer, on the balanced links: the time strips' camera. -->
+    <camera name="strip" pos="0 -6.5 1.5" xyaxes="1 0 0 0 0 1"/>
     <geom name="base" type="cylinder" fromto="0 -0.08 0 0 0.08 0" size="0.08" rgba="0.3 0.3 0.3 1"
           contype="0" conaffinity="0"/>
     <body name="upper_arm">

@@ -58,13 +58,13 @@ def frame_indices(trajectory: Trajectory, interval: float) -> np.ndarray:
 
 
 def render_frames(physics, trajectory: Trajectory, indices, height: int = _HEIGHT,
-                  width: int = _WIDTH) -> np.ndarray:
+                  width: int = _WIDTH, camera: str = _CAMERA) -> np.ndarray:
     """Renders the states at `indices` as an array (n, height, width, 3) of uint8."""
     saved = physics.data.qpos.copy()
     with _renderer(physics, height, width) as renderer:
         frames = []
         for index in indices:
-            renderer.update_scene(_set_state(physics, trajectory.qpos[index]), camera=_CAMERA)
+            renderer.update_scene(_set_state(physics, trajectory.qpos[index]), camera=camera)
             frames.append(renderer.render())
     _set_state(physics, saved)
     return np.stack(frames)
@@ -135,9 +135,12 @@ def write_ghosts(physics, trajectory: Trajectory, path, n_poses: int = 16,
 
 def write_strip(physics, trajectory: Trajectory, path, interval: float = 0.25,
                 per_row: int = 10, title: str = "") -> pathlib.Path:
-    """Writes the time strip of the paper's Fig. 1 and 3: poses left to right, labelled."""
+    """Writes the time strip of the paper's Fig. 1 and 3: poses left to right, labelled, seen
+    by the model's camera "strip" where it has one (else "front")."""
     indices = frame_indices(trajectory, interval)
-    frames = render_frames(physics, trajectory, indices, height=240, width=240)
+    has_strip = mujoco.mj_name2id(physics.model.ptr, mujoco.mjtObj.mjOBJ_CAMERA, "strip") >= 0
+    frames = render_frames(physics, trajectory, indices, height=240, width=240,
+                           camera="strip" if has_strip else _CAMERA)
     rows = int(np.ceil(len(indices) / per_row))
     figure, axes = plt.subplots(rows, per_row, figsize=(1.4 * per_row, 1.6 * rows + 0.4),
                                 squeeze=False)
@@ -167,7 +170,7 @@ def write_time_series(trajectory: Trajectory, path, joint_names, torque_limit: f
         ax_angle.plot(times, angle, styles[k % 3], color=f"C{k}", label=name)
     ax_angle.axhline(0.0, color="0.5", lw=0.8, label="upright")
     ax_angle.set_ylabel("angle from upright (rad)")
-    if np.nanmax(np.abs(wrap_angle(trajectory.qpos))) > 1.0:  # a swing: the whole circle
+    if np.nanmax(np.abs(wrap_angle(trajectory.qpos))) > np.pi / 2:  # a swing: the circle
         ax_angle.set_ylim(-np.pi - 0.2, np.pi + 0.2)
     ax_angle.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     ax_control.plot(times[1:], trajectory.actions[:, 0], "-", color="k", label="torque u")
@@ -178,7 +181,7 @@ def write_time_series(trajectory: Trajectory, path, joint_names, torque_limit: f
     ax_control.set_xlabel("time (s)")
     ax_control.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     if title:
-        ax_angle.set_title(title, fontsize="medium")  # a run's title fits the figure's width
+        figure.suptitle(title, fontsize="medium")  # over the legends too: a run's title is long
     return save_figure(figure, path)
 
 
@@ -218,7 +221,7 @@ def render_policy(domain: str, task: str, policy="reference", init: str | None =
     """Runs a policy for one episode and writes its media.
 
     `policy` is "reference", "zero", or a function from a dm_control observation to an action
-    (a trained agent's `act`), called `name` in the titles. The episode starts where the task
+    (a trained agent's `act`), named `name` in the titles. The episode starts where the task
     puts it (seeded by `seed`; `init` is the pendulum's), or at `state`: the angles, then the
     velocities.
     """
@@ -241,10 +244,10 @@ def render_policy(domain: str, task: str, policy="reference", init: str | None =
                              f"velocities); got {state.size}")
         start = (state[:size], state[size:])
     if callable(policy):
-        act, name = policy, name or "trained"
+        act, name = policy, name or "trained policy"
     else:
         make = {"reference": controllers.reference_policy, "zero": controllers.zero_policy}
-        act, name = make[policy](env), name or policy
+        act, name = make[policy](env), name or f"{policy} policy"
     trajectory = rollout(env, act, start=start)
-    title = f"{domain}.{task}, {name} policy, return {trajectory.episode_return:.1f}"
+    title = f"{domain}.{task}, {name}, return {trajectory.episode_return:.1f}"
     return write_media(env, trajectory, domain, title, video, strobe, plot)

@@ -15,17 +15,17 @@ def _rows(solved_at, episodes=12, swingup=2.5, wall=1.0):
 def test_summary_row_counts_unsolved_seeds_as_never():
     """Median over seeds with an unsolved one as never; range over the solved; the last 10
     episodes' mean success; the final swing-up's median; wall time per episode."""
-    row = sac.summary_row("SAC", [_rows(3), _rows(5), _rows(None)], budget=12)
+    row = sac.summary_row("SAC", [_rows(3), _rows(5), _rows(None)])
     cells = [cell.strip() for cell in row.strip("|").split("|")]
     assert cells[:3] == ["SAC", "5 (3-5)", "2 / 3 within 12"]
     assert cells[3] == "0.60"  # last 10 of 12 episodes: 10, 8 and 0 solved, of 30
     assert cells[4:] == ["2.50", "1.00"]
-    assert sac.summary_row("x", [_rows(None), _rows(None)], 12).split("|")[2].strip() == "never (-)"
+    assert sac.summary_row("x", [_rows(None), _rows(None)]).split("|")[2].strip() == "never (-)"
 
 
 def test_acrobot_rows_have_no_swing_up_time():
     """The acrobot's swing-up column is '-', not nan."""
-    row = sac.summary_row("SAC", [_rows(2, swingup=math.nan)], budget=12)
+    row = sac.summary_row("SAC", [_rows(2, swingup=math.nan)])
     assert row.split("|")[5].strip() == "-"
 
 
