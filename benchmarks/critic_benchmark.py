@@ -35,7 +35,7 @@ MC_ROLLOUTS = 16
 HORIZON_SECONDS = 5.0  # Monte-Carlo returns are truncated here (gamma^500 = 0.007)
 MAX_ROLLOUTS = 1024  # rollouts at once, an MjData of ~1.8 MB each (--decompose: 1280 x 16)
 
-_Q_FORM = dict(critic="q")
+_Q_FORM = dict(critic="q", online_critic="true")  # the paper's (13), learned at every step
 VARIANTS = {  # overrides of the pendulum's emrl preset, as `emrl train --set` takes them
     "faithful (13)": dict(hold="1", trace_lambda="0", replay_sweeps="0", periodic_inputs="false",
                           **_Q_FORM),

@@ -1,6 +1,7 @@
 """A test-sized run of the critic-accuracy benchmark (benchmarks/critic_accuracy.py)."""
 
 import numpy as np
+import pytest
 
 import suite
 import critic_benchmark as cb
@@ -14,6 +15,16 @@ def test_holding_the_action_makes_its_effect_visible_to_monte_carlo():
     # Holding +-umax/2 for 0.1 s instead of 0.01 s moves Q_MC by several times more.
     assert np.mean(np.abs(held.slope_difference)) > 3 * np.mean(np.abs(single.slope_difference))
     assert np.all(held.pair_q > 0) and np.all(held.pair_q < 1 / (1 - 0.99))
+
+
+@pytest.mark.parametrize("name", [name for name in cb.VARIANTS if "replay" not in name])
+def test_every_q_variant_learns_from_its_episodes(name):
+    """A variant without replay learns on-line: after one behaviour episode its Q is not the
+    untrained constant (the variants once inherited online_critic=false and learned nothing)."""
+    config = cb.variant_config(cb.VARIANTS[name])
+    tests = cb.make_test_set(config, 6, 4, seed=14)
+    scores = cb.evaluate_variant(config, episodes=1, seed=4, tests=tests)
+    assert scores[0]["rmse"] < np.sqrt(np.mean(tests.pair_q ** 2))  # Q = 0 would be this
 
 
 def test_default_critic_is_scored_against_monte_carlo():
