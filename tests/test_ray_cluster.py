@@ -90,21 +90,25 @@ def test_a_killed_worker_loses_no_run(cluster, tmp_path):
     """A worker process killed while it trains: Ray runs its task again, every run ends
     with all its episodes, once, equal to the same runs on the local backend."""
     remote = _reproduce(tmp_path / "ray", "--backend", "ray", "--address", cluster, seeds=3,
-                        episodes=4)
+                        episodes=8)
     deadline, killed = time.monotonic() + 300, None
     while killed is None and time.monotonic() < deadline and remote.poll() is None:
-        running = _task_processes()
-        if running:
-            time.sleep(2.0)  # mid-run: the task has started training
-            killed = running[0]
-            os.kill(killed, signal.SIGKILL)
-        time.sleep(0.2)
+        for pid in _task_processes():
+            time.sleep(1.0)  # let it train a while
+            if pid in _task_processes():  # still running its task: kill it mid-run
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                    killed = pid
+                    break
+                except ProcessLookupError:  # it ended between the look and the kill
+                    continue
+        time.sleep(0.1)
     _, err = remote.communicate(timeout=600)
     assert killed is not None, "no task process was seen to kill"
     assert remote.returncode == 0, err.decode()[-2000:]
-    local = _reproduce(tmp_path / "local", "--workers", "2", seeds=3, episodes=4)
+    local = _reproduce(tmp_path / "local", "--workers", "2", seeds=3, episodes=8)
     local.communicate(timeout=600)
     rows = _rows(tmp_path / "ray")
     assert sorted(rows) == [f"pendulum-swingup-emrl-seed{seed}" for seed in range(3)]
-    assert all(len(runs) == 4 for runs in rows.values())
+    assert all(len(runs) == 8 for runs in rows.values())
     assert rows == _rows(tmp_path / "local")
