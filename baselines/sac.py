@@ -78,7 +78,7 @@ def train_sac(args: Args, out: pathlib.Path) -> pathlib.Path:
 
     import suite
     import suite.gym
-    from suite import evaluation
+    from suite import evaluation, rollout
 
     torch.set_num_threads(1)  # one core per run, as emrl's workers
     folder = out / args.name
@@ -87,11 +87,11 @@ def train_sac(args: Args, out: pathlib.Path) -> pathlib.Path:
     init = preset.train_init
     env = suite.gym.make(args.domain, args.task, **({} if init == "default" else {"init": init}))
     limit = float(env.action_space.high[0])
-    steps = int(round(env.unwrapped._env._step_limit))
     if preset.restarts:
         env = Restarts(env, suite.fall_rule(args.domain), preset.fall_angle)
     env = RescaleAction(env, -1.0, 1.0)  # SAC's squashed actions, as SB3 advises
     eval_env = suite.load(args.domain, args.task)
+    steps = rollout.episode_steps(eval_env)  # an "episode": the task's time limit of steps
     (folder / "config.json").write_text(json.dumps(
         {**dataclasses.asdict(args), "train_init": init, "restarts": preset.restarts,
          "fall_angle": preset.fall_angle, "torch": torch.__version__}, indent=2))
@@ -102,7 +102,7 @@ def train_sac(args: Args, out: pathlib.Path) -> pathlib.Path:
     rows, start = [], time.perf_counter()
 
     class EveryEpisode(BaseCallback):
-        """Evaluates and writes a progress row at the end of each training episode."""
+        """Evaluates and writes a progress row after each `steps` steps of training."""
 
         episode_return = 0.0
 

@@ -32,6 +32,7 @@ from threadpoolctl import threadpool_limits
 from emrl import config as config_lib
 from emrl import presets as presets_lib
 from emrl import run
+from suite import evaluation
 from suite import progress as progress_file
 
 BACKENDS = ("local", "ray")
@@ -235,7 +236,7 @@ def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
             try:
                 files = ray.get(ready[0])
             except ray.exceptions.RayError as error:
-                cause = str(error).strip().splitlines()[-1] if str(error).strip() else ""
+                cause = (str(error).strip().splitlines() or [""])[-1]
                 raise RuntimeError(f"{job.name} failed on Ray ({type(error).__name__}: "
                                    f"{cause}); the finished runs are kept: run the same "
                                    "command to go on") from None
@@ -264,9 +265,11 @@ def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers
             done(job)
         else:
             todo.append(job)
-    if todo and backend == "ray":
+    if not todo:
+        return 0
+    if backend == "ray":
         _ray(todo, root, workers, address, done)
-    elif todo:
+    else:
         _local(todo, root, workers, done)
     return len(todo)
 
@@ -322,13 +325,14 @@ def groups_of(jobs: list[Job]) -> list[list[Job]]:
 
 def read_runs(jobs: list[Job], root: pathlib.Path) -> dict[str, list[dict]]:
     """Each job's progress rows, read from its run folder's progress.csv, by run name."""
-    return {job.name: progress_file.read_progress(root / job.name / "progress.csv") for job in jobs}
+    return {job.name: progress_file.read_progress(root / job.name / "progress.csv")
+            for job in jobs}
 
 
 def aggregate(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
     """Per-group statistics and per-run results from the runs' progress rows (`read_runs`)."""
     groups = [summarize_group(group, runs) for group in groups_of(jobs)]
-    per_run = [{"name": job.name, "seed": job.seed, "group": index,
+    per_run = [{"name": job.name, "domain": job.domain, "seed": job.seed, "group": index,
                 "episodes_to_success": progress_file.episodes_to_success(runs[job.name]),
                 "final_success": runs[job.name][-1]["success_fraction"],
                 "last_success": progress_file.last_success(runs[job.name]),
@@ -347,7 +351,8 @@ def results_table(groups: list[dict]) -> str:
              "|---|---|---|---|---|---|---|---|"]
     for g in groups:
         settings = ", ".join(f"{k}={v}" for k, v in g["overrides"].items()) or "-"
-        median, q1, q3 = (progress_file.format_episodes(g[key]) for key in ("median", "q1", "q3"))
+        median, q1, q3 = (progress_file.format_episodes(g[key])
+                          for key in ("median", "q1", "q3"))
         lines.append(
             f"| {g['domain']} {g['task']} | {g['preset']} | {settings} | "
             f"{median} ({q1}-{q3}), {g['episodes_sum']} | "
@@ -382,7 +387,7 @@ def write_curves(jobs: list[Job], runs: dict[str, list[dict]], out: pathlib.Path
 def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathlib.Path
                   ) -> dict[str, list[pathlib.Path]]:
     """The paper's figures and MP4s from the median seed of each task's first group."""
-    from suite import evaluation, rendering
+    from suite import rendering
 
     figures = {}
     for domain, task in dict.fromkeys((job.domain, job.task) for job in jobs):
@@ -390,7 +395,7 @@ def write_figures(jobs: list[Job], root: pathlib.Path, runs: dict, videos: pathl
         job = representative(group, runs)
         loaded = run.load_agent(root / job.name)
         env, trajectory = evaluation.shown_episode(domain, task,
-                                                         loaded.agent.deterministic_policy)
+                                                   loaded.agent.deterministic_policy)
         figure = {"pendulum": "fig1", "acrobot": "fig3"}.get(domain, domain)
         plot = {"pendulum": "timeseries", "acrobot": "fig4"}.get(domain, "timeseries")
         title = (f"{domain}.{task}, preset {job.preset}, seed {job.seed} (median), after "
@@ -444,12 +449,12 @@ def write_report(jobs: list[Job], root: pathlib.Path, out: pathlib.Path, videos:
     lines += ["", "## Runs", "", "Final = after the last episode; hanging = the deterministic "
               "actor from hanging still (pendulum only).", "",
               "| run | episodes to success | final success | mean success, last "
-              f"{progress_file.LAST_EPISODES} episodes | final return | final hanging return | final "
-              "swing-up time (s) |", "|---|---|---|---|---|---|---|"]
+              f"{progress_file.LAST_EPISODES} episodes | final return | final hanging return "
+              "| final swing-up time (s) |", "|---|---|---|---|---|---|---|"]
     lines += [f"| {r['name']} | {progress_file.format_episodes(r['episodes_to_success'])} | "
               f"{r['final_success']:.2f} | {r['last_success']:.2f} | {r['final_return']:.1f} | "
               + (f"{r['final_hanging_return']:.1f} | {r['final_swingup_time']:.2f} |"
-                 if r["name"].startswith("pendulum") else "- | - |")
+                 if evaluation.starts_hanging(r["domain"]) else "- | - |")
               for r in summary["runs"]]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     return summary

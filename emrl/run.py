@@ -300,7 +300,7 @@ def evaluate_run(path) -> dict[str, float]:
     result = evaluation.evaluate(env, cfg.domain, loaded.agent.deterministic_policy)
     figures = {"episode": loaded.episode, "solved": result.solved,
                "success_fraction": result.success_fraction, "mean_return": result.mean_return}
-    if cfg.domain == "pendulum":
+    if evaluation.starts_hanging(cfg.domain):
         figures.update(hanging_success=result.hanging_success,
                        hanging_return=result.hanging_return, swingup_time=result.swingup_time)
     return figures
@@ -337,8 +337,7 @@ def write_run_media(out: pathlib.Path, agent: Agent, rows: list[dict]) -> list[p
     from suite import rendering
 
     cfg = agent.config
-    env, trajectory = evaluation.shown_episode(cfg.domain, cfg.task,
-                                                     agent.deterministic_policy)
+    env, trajectory = evaluation.shown_episode(cfg.domain, cfg.task, agent.deterministic_policy)
     title = (f"{cfg.domain}.{cfg.task}, {cfg.actor} actor after {len(rows)} episodes, "
              f"return {trajectory.episode_return:.1f}")
     written = rendering.write_media(env, trajectory, cfg.domain, title, video=out / "policy.mp4",

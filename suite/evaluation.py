@@ -70,19 +70,34 @@ class Evaluation:
         return self.hanging_success and self.success_fraction >= SOLVED_FRACTION
 
 
+def starts_hanging(domain: str) -> bool:
+    """Whether the domain's evaluation starts from hanging still first and reports the figures
+    of that start (hanging success and return, swing-up time): the pendulum's."""
+    return domain == "pendulum"
+
+
+def _rollouts(env, domain: str, policy: Policy, qpos0: np.ndarray, qvel0: np.ndarray):
+    """`policy`'s rollouts from the starts (qpos0, qvel0) over one episode, and whether each
+    succeeds."""
+    out = rollout.batch_rollout(env, policy, qpos0, qvel0, rollout.episode_steps(env))
+    final = int(round(FINAL_SECONDS / env.control_timestep()))
+    return out, rollout_success(domain, out["qpos"], out["qvel"], final)
+
+
+def _trajectory(env, out: dict[str, np.ndarray], index: int) -> rollout.Trajectory:
+    """Rollout `index` of a batch rollout `out` as a Trajectory."""
+    times = np.arange(out["qpos"].shape[1]) * env.control_timestep()
+    return rollout.Trajectory(times, out["qpos"][index], out["qvel"][index],
+                              out["actions"][index], out["rewards"][index])
+
+
 def evaluate(env, domain: str, policy: Callable[[np.ndarray], np.ndarray]) -> Evaluation:
     """Rolls out `policy` (a batch map from observation vectors to actions) from every start."""
-    qpos0, qvel0 = initial_states(env, domain)
-    steps = rollout.episode_steps(env)
-    out = rollout.batch_rollout(env, policy, qpos0, qvel0, steps)
-    final = int(round(FINAL_SECONDS / env.control_timestep()))
-    success = rollout_success(domain, out["qpos"], out["qvel"], final)
+    out, success = _rollouts(env, domain, policy, *initial_states(env, domain))
     returns = out["rewards"].sum(axis=1)
-    if domain == "pendulum":
-        first = rollout.Trajectory(np.arange(steps + 1) * env.control_timestep(),
-                                   out["qpos"][0], out["qvel"][0], out["actions"][0],
-                                   out["rewards"][0])
-        swingup = rollout.settle_time(first, SUCCESS_ANGLE, _PENDULUM_VELOCITY)
+    if starts_hanging(domain):
+        swingup = rollout.settle_time(_trajectory(env, out, 0), SUCCESS_ANGLE,
+                                      _PENDULUM_VELOCITY)
         return Evaluation(float(success[1:].mean()), bool(success[0]), float(returns[0]),
                           swingup, float(returns[1:].mean()))
     return Evaluation(float(success.mean()), True, float(returns[0]), np.nan,
@@ -97,12 +112,8 @@ def shown_episode(domain: str, task: str, policy: Policy) -> tuple:
 
     env = suite.load(domain, task)
     qpos, qvel = initial_states(env, domain)
-    if domain == "pendulum":
+    if starts_hanging(domain):
         qpos, qvel = qpos[:1], qvel[:1]
-    out = rollout.batch_rollout(env, policy, qpos, qvel, rollout.episode_steps(env))
-    final = int(round(FINAL_SECONDS / env.control_timestep()))
-    balanced = np.flatnonzero(rollout_success(domain, out["qpos"], out["qvel"], final))
-    index = int(balanced[0]) if balanced.size else 0
-    times = np.arange(out["qpos"].shape[1]) * env.control_timestep()
-    return env, rollout.Trajectory(times, out["qpos"][index], out["qvel"][index],
-                                   out["actions"][index], out["rewards"][index])
+    out, success = _rollouts(env, domain, policy, qpos, qvel)
+    balanced = np.flatnonzero(success)
+    return env, _trajectory(env, out, int(balanced[0]) if balanced.size else 0)

@@ -21,7 +21,8 @@ def learning_curve(rows: list[dict], path, title: str = "") -> pathlib.Path:
     figure, (ax_return, ax_success) = plt.subplots(2, 1, sharex=True, figsize=(9, 5))
     hanging = np.array([abs(row.get("start_angle", 0.0)) > np.pi / 2 for row in rows])
     if hanging.any():
-        for mask, marker, start in ((~hanging, "o", "near upright"), (hanging, "v", "near hanging")):
+        for mask, marker, start in ((~hanging, "o", "near upright"),
+                                    (hanging, "v", "near hanging")):
             ax_return.plot(episodes[mask], train[mask], marker, ms=4, color="C0",
                            mfc="none" if marker == "v" else "C0",
                            label=f"training episode from {start} (stochastic actor)")
