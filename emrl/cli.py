@@ -4,6 +4,7 @@
   emrl evaluate runs/pendulum --video                 score the trained agent, render it
   emrl render acrobot balance --agent runs/acrobot    render a policy from any start
   emrl reproduce --seeds 10                           many seeds of every task and preset
+  emrl ladder --tasks pendulum/swingup                the rungs from the paper's preset to emrl
   emrl presets pendulum swingup                       every value of the task's presets
 """
 
@@ -63,7 +64,7 @@ def _parser() -> argparse.ArgumentParser:
                        help="the run's seed: all its randomness (default: %(default)s)")
     train.add_argument("--out", type=pathlib.Path, required=True, help="run folder to write")
     train.add_argument("--preset", default="emrl",
-                       help="emrl, previous or faithful (default: %(default)s; emrl presets)")
+                       help="emrl, previous or paper (default: %(default)s; emrl presets)")
     train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                        help="override one value of the preset, e.g. temperature=0.3 "
                             "(repeatable; emrl presets lists the keys)")
@@ -100,6 +101,24 @@ def _parser() -> argparse.ArgumentParser:
                                 "(default: OUT/videos)")
     reproduce.add_argument("--no-figures", action="store_true",
                            help="skip the figures and videos (tables and curves only)")
+
+    ladder = commands.add_parser(
+        "ladder", help="paper -> emrl one change a rung, and emrl with each undone, compared")
+    ladder.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
+                        help="comma-separated DOMAIN/TASK")
+    ladder.add_argument("--seeds", type=_positive_int, default=10,
+                        help="seeds per group (default: %(default)s)")
+    ladder.add_argument("--first-seed", type=_non_negative_int, default=600,
+                        help="seeds are FIRST_SEED .. FIRST_SEED + SEEDS - 1 (default: "
+                             "%(default)s, never used to choose a value)")
+    ladder.add_argument("--episodes", type=_positive_int, default=40,
+                        help="the budget of each run (default: %(default)s)")
+    ladder.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
+                        help="processes (local) or CPUs of a local Ray; default: all")
+    ladder.add_argument("--backend", choices=("local", "ray"), default="local")
+    ladder.add_argument("--address", help="Ray cluster to join (default: start a local Ray)")
+    ladder.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/ladder"),
+                        help="report folder; the runs go in OUT/runs")
 
     evaluate = commands.add_parser("evaluate", help="evaluate a run folder's deterministic actor")
     evaluate.add_argument("run", type=pathlib.Path, help="run folder (or its agent.npz)")
@@ -263,6 +282,29 @@ def _reproduce(args) -> None:
     print(args.out / "report.md")
 
 
+def _ladder(args) -> None:
+    import suite
+    from emrl import ladder, reproduce, run
+
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
+    tasks = suite.parse_tasks(args.tasks)
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    jobs = list(dict.fromkeys(job for domain, task in tasks
+                              for group in ladder.groups(domain, task, seeds, args.episodes)
+                              for job in group.jobs))
+    run.make_writable_folder(args.out / "runs")
+    from tqdm import tqdm
+
+    with tqdm(total=len(jobs), unit="run", desc="ladder") as bar:
+        reproduce.run_all(jobs, args.out / "runs", args.backend, args.workers, args.address,
+                          progress=lambda job: bar.update(1))
+    command = "emrl " + " ".join(sys.argv[1:] if args.argv is None else args.argv)
+    print(ladder.write_report(tasks, seeds, args.episodes, args.out / "runs", args.out,
+                              command.strip()))
+    print(args.out / "ladder.md")
+
+
 def _evaluate(args) -> None:
     from emrl import run
 
@@ -275,7 +317,7 @@ def _evaluate(args) -> None:
 
 
 _COMMANDS = {"tasks": _tasks, "presets": _presets, "render": _render, "train": _train,
-             "reproduce": _reproduce, "evaluate": _evaluate}
+             "reproduce": _reproduce, "ladder": _ladder, "evaluate": _evaluate}
 
 
 def _interrupt(signum, frame):

@@ -2,8 +2,10 @@
 
 - `emrl`: this project's learner, the soft-max actor (14) with the measured critic.
 - `previous`: the paper's previous method, the Q-gradient actor, with the same critic.
-- `faithful`: the paper's critic (13) on-line at every step with the paper's actor fit
-  (20b), (22); it keeps this project's nets, grid and discount caps (README, Presets).
+- `paper`: the paper's algorithm as written: one NGnet Q(x, u) on-line at every 0.01 s step
+  toward (13), lambda(t) tending to 1, units produced and deleted, the soft-max actor fitted
+  by the modified on-line EM (20b), (22) at the episode's samples, starts near the upright.
+  The values the paper leaves open, and why each was chosen: docs/paper-values.md.
 
 A row is one value, a column one preset; `preset(domain, task, name)` reads a column, and
 `with_overrides` changes single values of it (the command lines' `--set KEY=VALUE`).
@@ -12,17 +14,19 @@ A row is one value, a column one preset; `preset(domain, task, name)` reads a co
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from emrl.config import NETS, AgentConfig, NetConfig
 
 COLUMNS = (("pendulum", "swingup", "emrl"), ("pendulum", "swingup", "previous"),
-           ("pendulum", "swingup", "faithful"), ("acrobot", "balance", "emrl"),
-           ("acrobot", "balance", "previous"), ("acrobot", "balance", "faithful"))
+           ("pendulum", "swingup", "paper"), ("acrobot", "balance", "emrl"),
+           ("acrobot", "balance", "previous"), ("acrobot", "balance", "paper"))
 DEFAULT_PRESET = "emrl"
 
 PI = 3.1416
+INF = math.inf  # the paper clips no weight (20b)
 # ------------------------------ pendulum swingup ------------  ---------- acrobot balance ----
-#                         emrl        previous    faithful      emrl        previous    faithful
+#                         emrl        previous    paper         emrl        previous    paper
 TABLE = {
     "actor": ("softmax", "gradient", "softmax", "softmax", "gradient", "softmax"),
     "critic": ("v_model", "v_model", "q", "value_gradient", "value_gradient", "q"),
@@ -45,14 +49,14 @@ TABLE = {
     "quadrature_points": (9, 9, 9, 41, 41, 9),
     "actor_replay": (2000, 2000, 0, 2000, 2000, 0),
     "actor_states": (250, 0, 0, 0, 0, 0),
-    "max_log_weight": (5.0, 5.0, 5.0, 5.0, 5.0, 5.0),
+    "max_log_weight": (5.0, 5.0, INF, 5.0, 5.0, INF),
     "actor_update": ("batch", "batch", "online", "batch", "batch", "online"),
     "actor_iterations": (3, 3, 3, 10, 10, 3),
     "actor_anchor": (2.0, 2.0, 2.0, 0.0, 0.0, 2.0),
     "actor_memory": (0.8, 0.8, 0.8, 0.0, 0.0, 0.8),
     "actor_batch": (20, 20, 1, 20, 20, 1),
     "initial_exploration": (2.5, 2.5, 2.5, 3.0, 3.0, 3.0),
-    "actor_grid": (13, 13, 13, 0, 0, 0),
+    "actor_grid": (13, 13, 0, 0, 0, 0),
     "gradient_step": (32.0, 32.0, 32.0, 4.0, 4.0, 4.0),
     "gradient_noise": (3.0, 3.0, 3.0, 4.0, 4.0, 4.0),
     "state_scale": ((PI, 8.0), (PI, 8.0), (PI, 8.0), (0.3, 0.6, 2.0, 4.0),
@@ -65,25 +69,25 @@ TABLE = {
     "value_gradient_near": (0.1, 0.1, 0.1, 0.1, 0.1, 0.1),
     "value_gradient_min_states": (50, 50, 50, 50, 50, 50),
     "produce_distance": (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),
-    "delete_count": (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    "delete_count": (0.0, 0.0, 0.5, 0.0, 0.0, 0.5),
     "max_units": (300, 300, 300, 300, 300, 300),
     "discount_a": (0.999, 0.999, 0.999, 0.999, 0.999, 0.999),
     "critic_net.init_width": (0.25, 0.25, 0.25, 0.25, 0.25, 0.25),
     "critic_net.init_variance": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
     "critic_net.prior_samples": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-    "critic_net.max_discount": (0.99, 0.99, 0.99, 0.99, 0.99, 0.99),
+    "critic_net.max_discount": (0.99, 0.99, 1.0, 0.99, 0.99, 1.0),
     "critic_net.ridge": (1e-2, 1e-2, 1e-2, 1e-2, 1e-2, 1e-2),
     "critic_net.min_variance": (1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4),
     "model_net.init_width": (0.25, 0.25, 0.25, 0.25, 0.25, 0.25),
     "model_net.init_variance": (0.01, 0.01, 0.01, 0.01, 0.01, 0.01),
     "model_net.prior_samples": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
-    "model_net.max_discount": (0.999, 0.999, 0.999, 0.999, 0.999, 0.999),
+    "model_net.max_discount": (0.999, 0.999, 1.0, 0.999, 0.999, 1.0),
     "model_net.ridge": (1e-3, 1e-3, 1e-3, 1e-3, 1e-3, 1e-3),
     "model_net.min_variance": (1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6),
     "actor_net.init_width": (0.08, 0.08, 0.08, 0.08, 0.08, 0.08),
     "actor_net.init_variance": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
     "actor_net.prior_samples": (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),
-    "actor_net.max_discount": (0.998, 0.998, 0.998, 0.998, 0.998, 0.998),
+    "actor_net.max_discount": (0.998, 0.998, 1.0, 0.998, 0.998, 1.0),
     "actor_net.ridge": (1e-2, 1e-2, 1e-2, 1e-6, 1e-6, 1e-2),
     "actor_net.min_variance": (1.0, 1e-3, 1e-3, 16.0, 1e-3, 1e-3),
 }

@@ -61,7 +61,7 @@ def trained_critic(config, rng):
 
 
 def test_q_critic_target_is_13():
-    config = preset("pendulum", "swingup", "faithful")
+    config = preset("pendulum", "swingup", "paper")
     rng = np.random.default_rng(0)
     critic = trained_critic(config, rng)
     omega = lambda states: 0.5 * np.atleast_2d(states)[:, 0]  # noqa: E731

@@ -13,7 +13,7 @@ TOKENS = ["tasks", "render", "train", "evaluate", "reproduce", "--tasks", "--pre
           "cartpole", "--episodes", "--seed", "--out", "--preset", "presets", "--set",
           "--policy", "--agent", "--state", "1,0", "--version", "--init", "--video", "--plot", "--strobe", "--resume", "--overwrite",
           "--bogus", "-x", "0", "-1", "3", "1e9", "nan", "inf", "abc", "softmax", "gradient",
-          "faithful", "emrl", "previous", "zero", "reference", "bottom", "gamma=2", "gamma", "=", "a=b",
+          "paper", "emrl", "previous", "zero", "reference", "bottom", "gamma=2", "gamma", "=", "a=b",
           "temperature=-1", "hold=0", "critic_net.ridge=x", "out/dir", "/proc/nope/x", ""]
 
 
@@ -48,4 +48,4 @@ def test_help_names_the_pendulums_initial_states_and_the_defaults(capsys):
         cli.main(["train", "--help"])
     train_help = " ".join(capsys.readouterr().out.split())
     assert "episodes to train (default: 40)" in train_help and "(default: 0)" in train_help
-    assert "emrl, previous or faithful (default: emrl" in train_help
+    assert "emrl, previous or paper (default: emrl" in train_help

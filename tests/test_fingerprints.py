@@ -13,7 +13,7 @@ from fingerprint import RECORDED, config_of, fingerprint  # benchmarks/fingerpri
 DATA = json.loads(RECORDED.read_text())
 
 
-@pytest.mark.parametrize("key", sorted(DATA))
+@pytest.mark.parametrize("key", sorted(DATA), ids=lambda key: key.replace("=", ":"))
 def test_a_short_run_matches_its_recorded_fingerprint(key):
     recorded = DATA[key]
     assert fingerprint(config_of(key), recorded["seed"], recorded["episodes"]) == \

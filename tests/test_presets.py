@@ -2,7 +2,8 @@
 
 `tests/data/default_configs.json` holds what `default_config` gave each shipped combination
 (task, actor, critic) before the presets replaced it; every preset value must equal the value
-it replaced, and every value that became a constant must have had that constant's value.
+it replaced, and every value that became a constant must have had that constant's value. The
+`paper` preset is the `faithful` configuration it replaced with the changes PAPER_CHANGES.
 """
 
 import json
@@ -29,9 +30,32 @@ def _old_kind(old: dict) -> str:
     return "v_model" if old["advantage_model"] else "v_advantage"
 
 
+# What the paper preset changed in the `faithful` configuration it grew from (record 41).
+PAPER_CHANGES = {"actor_grid": 0, "max_log_weight": float("inf"), "delete_count": 0.5,
+                 "critic_net.max_discount": 1.0, "model_net.max_discount": 1.0,
+                 "actor_net.max_discount": 1.0}
+
+
+def _old_config(column) -> dict:
+    """The default_config a preset replaced; for `paper`, faithful's with PAPER_CHANGES."""
+    domain, task, name = column
+    if name != "paper":
+        return OLD["/".join(column)]
+    old = json.loads(json.dumps(OLD[f"{domain}/{task}/faithful"]))
+    for key, value in PAPER_CHANGES.items():
+        head, _, tail = key.partition(".")
+        if tail:
+            old[head][tail] = value
+        else:
+            old[key] = value
+            for net in NETS if key in SHARED else ():  # a shared value is in every net's
+                old[net][key] = value
+    return old
+
+
 @pytest.mark.parametrize("column", presets.COLUMNS, ids="/".join)
 def test_each_preset_is_the_default_config_it_replaced(column):
-    old = OLD["/".join(column)]
+    old = _old_config(column)
     new = presets.preset(*column).to_dict()
     assert new.pop("critic") == _old_kind(old)
     for name in NETS:
@@ -67,7 +91,7 @@ def test_every_preset_names_every_value_and_the_table_is_rectangular():
 
 def test_an_unknown_preset_or_task_is_one_line_naming_the_valid_ones():
     with pytest.raises(ValueError, match="unknown preset 'nope' for pendulum swingup; valid: "
-                                         "emrl, previous, faithful"):
+                                         "emrl, previous, paper"):
         presets.preset("pendulum", "swingup", "nope")
     with pytest.raises(ValueError, match="no presets for cartpole swingup"):
         presets.preset("cartpole", "swingup")

@@ -56,7 +56,7 @@ def test_the_value_policy_slice_holds_the_critics_value_and_the_actors_torque(pe
 
 
 def test_the_value_of_a_q_critic_is_q_at_the_deterministic_action():
-    config = preset("pendulum", "swingup", "faithful")
+    config = preset("pendulum", "swingup", "paper")
     agent = Agent(config, torque_limit=5.0)
     states = np.array([[0.1, 0.0], [-2.0, 1.0], [3.0, -4.0]])
     agent.critic.q_net.add_unit(np.zeros(3), [2.0], width=1.0)
