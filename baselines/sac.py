@@ -132,17 +132,15 @@ def _train_in(item: tuple[Args, pathlib.Path]) -> str:
 def summary_row(label: str, runs: list[list[dict]]) -> str:
     """One table row: episodes to success, solved within the runs' episodes, steadiness,
     swing-up, cost per episode."""
-    budget = min(len(rows) for rows in runs)
-    solved = [progress_file.episodes_to_success(rows) for rows in runs]
-    median = progress_file.order_statistic([np.inf if e is None else e for e in solved], 0.5)
-    found = [e for e in solved if e is not None]
+    stats = progress_file.summarize(runs)
+    found = [e for e in stats["episodes_to_success"] if e is not None]
     spread = f"{min(found)}-{max(found)}" if found else "-"
-    last = np.mean([progress_file.last_success(rows) for rows in runs])
-    swingup = np.median([rows[-1]["swingup_time"] for rows in runs])  # nan: the acrobot
-    per_episode = np.mean([rows[-1]["wall_time"] / len(rows) for rows in runs])
-    return (f"| {label} | {progress_file.format_episodes(median)} ({spread}) | "
-            f"{len(found)} / {len(runs)} within {budget} | {last:.2f} | "
-            f"{'-' if np.isnan(swingup) else f'{swingup:.2f}'} | {per_episode:.2f} |")
+    swingup = stats["median_swingup_time"]  # nan: the acrobot
+    return (f"| {label} | {progress_file.format_episodes(stats['median'])} ({spread}) | "
+            f"{len(found)} / {len(runs)} within {min(len(rows) for rows in runs)} | "
+            f"{stats['mean_last_success']:.2f} | "
+            f"{'-' if np.isnan(swingup) else f'{swingup:.2f}'} | "
+            f"{stats['wall_time_per_episode']:.2f} |")
 
 
 def table(groups: dict[str, list[list[dict]]]) -> str:

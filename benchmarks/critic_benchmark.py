@@ -39,6 +39,8 @@ _Q_FORM = dict(critic="q", online_critic="true")  # the paper's (13), learned at
 VARIANTS = {  # overrides of the pendulum's emrl preset, as `emrl train --set` takes them
     "faithful (13)": dict(hold="1", trace_lambda="0", replay_sweeps="0", periodic_inputs="false",
                           **_Q_FORM),
+    "paper (13)": dict(hold="1", trace_lambda="0", replay_sweeps="0", periodic_inputs="false",
+                       **{"critic_net.max_discount": "1.0", "delete_count": "0.5"}, **_Q_FORM),
     "traces": dict(hold="1", trace_lambda="0.8", replay_sweeps="1", **_Q_FORM),
     "replay": dict(hold="1", trace_lambda="0", replay_sweeps="3", **_Q_FORM),
     "hold 10": dict(hold="10", trace_lambda="0", replay_sweeps="0", **_Q_FORM),

@@ -23,11 +23,13 @@ def train(domain: str, task: str, preset: str = "emrl", episodes: int = 40, out=
     overrides = {key: ",".join(map(str, value)) if isinstance(value, (tuple, list))
                  else str(value) for key, value in (overrides or {}).items()}
     config = presets.with_overrides(presets.preset(domain, task, preset), overrides)
-    if out is not None:
-        out = pathlib.Path(out)
-        run.prepare_run_folder(out)
-    return run.train(config, seed, episodes, out, progress=progress, media=media,
-                     preset=preset, overrides=overrides)
+    if out is None:
+        return run.train(config, seed, episodes, None, progress=progress, media=media,
+                         preset=preset, overrides=overrides)
+    with run.folder_lock(out):  # the folder checked and written by this run alone
+        run.prepare_run_folder(pathlib.Path(out))
+        return run.train(config, seed, episodes, pathlib.Path(out), progress=progress,
+                         media=media, preset=preset, overrides=overrides)
 
 
 def load_agent(path):

@@ -75,14 +75,7 @@ def _parser() -> argparse.ArgumentParser:
 
     reproduce = commands.add_parser(
         "reproduce", help="many seeds x tasks x presets (x a config grid), then a report")
-    reproduce.add_argument("--seeds", type=_positive_int, default=10,
-                           help="seeds per group (default: %(default)s)")
-    reproduce.add_argument("--first-seed", type=_non_negative_int, default=0,
-                           help="seeds are FIRST_SEED .. FIRST_SEED + SEEDS - 1")
-    reproduce.add_argument("--episodes", type=_positive_int, default=40,
-                           help="the budget of each run (default: %(default)s)")
-    reproduce.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
-                           help="comma-separated DOMAIN/TASK")
+    _many_runs(reproduce, first_seed=0)
     reproduce.add_argument("--presets", default="emrl,previous",
                            help="comma-separated (default: %(default)s)")
     reproduce.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -90,10 +83,6 @@ def _parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2",
                            help="sweep: one group of runs per value (repeatable: all "
                                 "combinations)")
-    reproduce.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
-                           help="processes (local) or CPUs of a local Ray; default: all")
-    reproduce.add_argument("--backend", choices=("local", "ray"), default="local")
-    reproduce.add_argument("--address", help="Ray cluster to join (default: start a local Ray)")
     reproduce.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/reproduce"),
                            help="report folder; the runs go in OUT/runs")
     reproduce.add_argument("--videos", type=pathlib.Path,
@@ -104,19 +93,7 @@ def _parser() -> argparse.ArgumentParser:
 
     ladder = commands.add_parser(
         "ladder", help="paper -> emrl one change a rung, and emrl with each undone, compared")
-    ladder.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
-                        help="comma-separated DOMAIN/TASK")
-    ladder.add_argument("--seeds", type=_positive_int, default=10,
-                        help="seeds per group (default: %(default)s)")
-    ladder.add_argument("--first-seed", type=_non_negative_int, default=600,
-                        help="seeds are FIRST_SEED .. FIRST_SEED + SEEDS - 1 (default: "
-                             "%(default)s, never used to choose a value)")
-    ladder.add_argument("--episodes", type=_positive_int, default=40,
-                        help="the budget of each run (default: %(default)s)")
-    ladder.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
-                        help="processes (local) or CPUs of a local Ray; default: all")
-    ladder.add_argument("--backend", choices=("local", "ray"), default="local")
-    ladder.add_argument("--address", help="Ray cluster to join (default: start a local Ray)")
+    _many_runs(ladder, first_seed=600)
     ladder.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/ladder"),
                         help="report folder; the runs go in OUT/runs")
 
@@ -125,6 +102,23 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--video", nargs="?", const=True, type=pathlib.Path, metavar="MP4",
                           help="also render the episode a run shows (default: RUN/policy.mp4)")
     return parser
+
+
+def _many_runs(parser: argparse.ArgumentParser, first_seed: int) -> None:
+    """The arguments of the commands that run many seeds: which runs, and where they run."""
+    parser.add_argument("--seeds", type=_positive_int, default=10,
+                        help="seeds per group (default: %(default)s)")
+    parser.add_argument("--first-seed", type=_non_negative_int, default=first_seed,
+                        help="seeds are FIRST_SEED .. FIRST_SEED + SEEDS - 1 (default: "
+                             "%(default)s)")
+    parser.add_argument("--episodes", type=_positive_int, default=40,
+                        help="the budget of each run (default: %(default)s)")
+    parser.add_argument("--tasks", default="pendulum/swingup,acrobot/balance",
+                        help="comma-separated DOMAIN/TASK")
+    parser.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
+                        help="processes (local) or CPUs of a local Ray; default: all")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local")
+    parser.add_argument("--address", help="Ray cluster to join (default: start a local Ray)")
 
 
 def _version() -> str:
@@ -215,32 +209,40 @@ def _train(args) -> None:
 
     if args.resume and args.overwrite:
         raise ValueError("--resume and --overwrite exclude each other")
+    if args.resume and not (args.out / "config.json").exists():
+        raise ValueError(f"{args.out} holds no run to resume")
     if not args.resume:
         overrides = presets.parse_overrides(args.set)
         resolved = presets.with_overrides(presets.preset(args.domain, args.task, args.preset),
                                          overrides)
-        run.prepare_run_folder(args.out, overwrite=args.overwrite)
     from tqdm import tqdm
 
-    with tqdm(total=args.episodes, unit="episode", desc=f"{args.domain}.{args.task}") as bar:
-        def progress(row):
-            bar.n = row["episode"]
-            bar.set_postfix(ret=f"{row['train_return']:.0f}",
-                            success=f"{row['success_fraction']:.2f}",
-                            units=f"{row['critic_units']}/{row['actor_units']}")
+    with run.folder_lock(args.out):  # checked and written by this run alone
+        if not args.resume:
+            run.prepare_run_folder(args.out, overwrite=args.overwrite)
+        with tqdm(total=args.episodes, unit="episode",
+                  desc=f"{args.domain}.{args.task}") as bar:
+            def progress(row):
+                bar.n = row["episode"]
+                bar.set_postfix(ret=f"{row['train_return']:.0f}",
+                                success=f"{row['success_fraction']:.2f}",
+                                units=f"{row['critic_units']}/{row['actor_units']}")
 
-        if args.resume:
-            trained = run.resume(args.out, args.episodes, progress=progress, media=False)
-        else:
-            trained = run.train(resolved, args.seed, args.episodes, args.out, progress=progress,
-                                media=False, preset=args.preset, overrides=overrides)
-    solved = trained.episodes_to_success
-    print(f"solved at episode {solved}" if solved else f"not solved in {args.episodes} episodes")
-    if not args.no_media:
-        print("writing the video and figures ...", flush=True)
-        run.write_run_media(args.out, trained.agent.agent, trained.rows)
+            if args.resume:
+                trained = run.resume(args.out, args.episodes, progress=progress, media=False)
+            else:
+                trained = run.train(resolved, args.seed, args.episodes, args.out,
+                                    progress=progress, media=False, preset=args.preset,
+                                    overrides=overrides)
+        solved = trained.episodes_to_success
+        print(f"solved at episode {solved}" if solved
+              else f"not solved in {args.episodes} episodes")
+        if not args.no_media:
+            print("writing the video and figures ...", flush=True)
+            run.write_run_media(args.out, trained.agent.agent, trained.rows)
     for path in sorted(args.out.iterdir()):
-        print(path)
+        if not path.name.startswith("."):
+            print(path)
 
 
 def _grid(items: list[str]) -> dict[str, list[str]]:
@@ -253,30 +255,43 @@ def _grid(items: list[str]) -> dict[str, list[str]]:
     return grid
 
 
+def _run_jobs(args, jobs: list, name: str) -> int:
+    """Runs the jobs into OUT/runs with a progress bar; returns how many ran here."""
+    from tqdm import tqdm
+
+    from emrl import reproduce, run
+
+    run.make_writable_folder(args.out / "runs")
+    with tqdm(total=len(jobs), unit="run", desc=name) as bar:
+        return reproduce.run_all(jobs, args.out / "runs", args.backend, args.workers,
+                                 args.address, progress=lambda job: bar.update(1))
+
+
+def _command(args) -> str:
+    return ("emrl " + " ".join(sys.argv[1:] if args.argv is None else args.argv)).strip()
+
+
+def _seeds(args) -> range:
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
+    return range(args.first_seed, args.first_seed + args.seeds)
+
+
 def _reproduce(args) -> None:
     import time
 
     import suite
-    from emrl import presets, reproduce, run
+    from emrl import presets, reproduce
 
     start = time.perf_counter()
-    if args.address and args.backend != "ray":
-        raise ValueError("--address needs --backend ray")
     jobs = reproduce.make_jobs(
-        suite.parse_tasks(args.tasks), args.presets.split(","),
-        range(args.first_seed, args.first_seed + args.seeds), args.episodes,
+        suite.parse_tasks(args.tasks), args.presets.split(","), _seeds(args), args.episodes,
         fixed=presets.parse_overrides(args.set), grid=_grid(args.grid))
-    run.make_writable_folder(args.out / "runs")
-    from tqdm import tqdm
-
-    command = "emrl " + " ".join(sys.argv[1:] if args.argv is None else args.argv)
-    with tqdm(total=len(jobs), unit="run", desc="reproduce") as bar:
-        ran = reproduce.run_all(jobs, args.out / "runs", args.backend, args.workers,
-                                args.address, progress=lambda job: bar.update(1))
+    ran = _run_jobs(args, jobs, "reproduce")
     print("writing the report, curves" + ("" if args.no_figures else ", figures and videos")
           + " ...", flush=True)
     summary = reproduce.write_report(jobs, args.out / "runs", args.out,
-                                     args.videos or args.out / "videos", command.strip(), start,
+                                     args.videos or args.out / "videos", _command(args), start,
                                      figures=not args.no_figures, ran=ran)
     print(reproduce.results_table(summary["groups"]))
     print(args.out / "report.md")
@@ -284,24 +299,16 @@ def _reproduce(args) -> None:
 
 def _ladder(args) -> None:
     import suite
-    from emrl import ladder, reproduce, run
+    from emrl import ladder
 
-    if args.address and args.backend != "ray":
-        raise ValueError("--address needs --backend ray")
-    tasks = suite.parse_tasks(args.tasks)
-    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    tasks, seeds = suite.parse_tasks(args.tasks), _seeds(args)
     jobs = list(dict.fromkeys(job for domain, task in tasks
-                              for group in ladder.groups(domain, task, seeds, args.episodes)
+                              for group in ladder.groups(domain, task, seeds,
+                                                         args.episodes)[0]
                               for job in group.jobs))
-    run.make_writable_folder(args.out / "runs")
-    from tqdm import tqdm
-
-    with tqdm(total=len(jobs), unit="run", desc="ladder") as bar:
-        reproduce.run_all(jobs, args.out / "runs", args.backend, args.workers, args.address,
-                          progress=lambda job: bar.update(1))
-    command = "emrl " + " ".join(sys.argv[1:] if args.argv is None else args.argv)
+    _run_jobs(args, jobs, "ladder")
     print(ladder.write_report(tasks, seeds, args.episodes, args.out / "runs", args.out,
-                              command.strip()))
+                              _command(args)))
     print(args.out / "ladder.md")
 
 

@@ -76,9 +76,11 @@ class Group:
     jobs: tuple[reproduce.Job, ...]
 
 
-def groups(domain: str, task: str, seeds, episodes: int) -> list[Group]:
+def groups(domain: str, task: str, seeds, episodes: int) -> tuple[list[Group], list[str]]:
     """The climbing groups (paper, then each rung added; the last is emrl), then the
-    descending ones (emrl with each rung undone); every config checked now."""
+    descending ones (emrl with each rung undone), every config checked now; and a line for
+    each group that is not a valid config (a rung another needs, e.g. value_gradient's
+    actor_replay), which is not run."""
     rungs = RUNGS[(domain, task)]
 
     def jobs(preset, overrides):
@@ -94,15 +96,15 @@ def groups(domain: str, task: str, seeds, episodes: int) -> list[Group]:
     descend = [Group(f"emrl - {name}", "descend", jobs("emrl", values(domain, task, "paper",
                                                                         keys)))
                for name, keys in rungs]
-    runnable = []
+    runnable, invalid = [], []
     for group in climb + descend:
         try:
             group.jobs[0].config()
-        except ValueError as error:  # a rung another needs: e.g. value_gradient's actor_replay
-            print(f"{domain}.{task}: {group.label} is not a valid config ({error}); skipped")
+        except ValueError as error:
+            invalid.append(f"{group.label}: not a valid config ({error}), not run")
             continue
         runnable.append(group)
-    return runnable
+    return runnable, invalid
 
 
 def _scores(group: Group, runs: dict[str, list[dict]]) -> tuple[np.ndarray, np.ndarray]:
@@ -115,9 +117,13 @@ def _scores(group: Group, runs: dict[str, list[dict]]) -> tuple[np.ndarray, np.n
 
 def bootstrap_difference(a: np.ndarray, b: np.ndarray, statistic, seed: int = 0
                          ) -> tuple[float, float, float]:
-    """statistic(a) - statistic(b) and its percentile bootstrap interval (CONFIDENCE)."""
+    """statistic(a) - statistic(b) and its percentile bootstrap interval (CONFIDENCE); the
+    interval is nan with fewer than two seeds."""
     def difference(x, y, axis):
         return statistic(x, axis=axis) - statistic(y, axis=axis)
+
+    if min(a.size, b.size) < 2:
+        return float(difference(a, b, None)), math.nan, math.nan
 
     result = scipy.stats.bootstrap((a, b), difference, n_resamples=BOOTSTRAP_RESAMPLES,
                                    confidence_level=CONFIDENCE, method="percentile",
@@ -132,7 +138,7 @@ def compare(groups_: list[Group], runs: dict[str, list[dict]]) -> list[dict]:
     top = next(g for g in groups_ if g.direction == "climb" and g.jobs[0].preset == "emrl")
     rows, below = [], None
     for group in groups_:
-        stats = reproduce.summarize_group(list(group.jobs), runs)
+        stats = progress_file.summarize([runs[job.name] for job in group.jobs])
         row = {"label": group.label, "direction": group.direction,
                **{key: stats[key] for key in ("median", "q1", "q3", "solved",
                                               "median_final_success", "mean_last_success")},
@@ -199,6 +205,10 @@ def figure(rows: list[dict], path: pathlib.Path, title: str) -> pathlib.Path:
         ax.set_ylim(0, max(row["seeds"] for row in rows) + 0.5)
         ax.set_ylabel("seeds solved")
         ax.set_title(heading, fontsize=10)
+        if direction == "climb":
+            handles = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+            ax.legend(handles, [h.get_label() for h in handles], loc="center left",
+                      fontsize=8)
     figure_.suptitle(title)
     return save_figure(figure_, path)
 
@@ -209,13 +219,14 @@ def write_report(tasks, seeds, episodes: int, root: pathlib.Path, out: pathlib.P
     text = [f"# The ladder from paper to emrl\n\nCommand: `{command}`\n"]
     summary = {}
     for domain, task in tasks:
-        task_groups = groups(domain, task, seeds, episodes)
+        task_groups, invalid = groups(domain, task, seeds, episodes)
         runs = reproduce.read_runs([job for g in task_groups for job in g.jobs], root)
         rows = compare(task_groups, runs)
         summary[f"{domain}/{task}"] = rows
         picture = figure(rows, out / f"ladder-{domain}-{task}.png",
                          f"{domain}.{task}: the ladder, seeds {seeds[0]}-{seeds[-1]}")
-        text += [f"## {domain}.{task}\n", table(rows), "", f"![ladder]({picture.name})", ""]
+        text += [f"## {domain}.{task}\n", table(rows), "", *invalid, "",
+                 f"![ladder]({picture.name})", ""]
     (out / "ladder.json").write_text(json.dumps(summary, indent=2))
     (out / "ladder.md").write_text("\n".join(text))
     return "\n".join(text)

@@ -10,6 +10,7 @@ filesystem is needed. Every worker holds NumPy's BLAS to one thread, one core's 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
 import hashlib
@@ -101,17 +102,17 @@ def make_jobs(tasks: Iterable[tuple[str, str]], presets: Iterable[str], seeds: I
 def run_job(job: Job, folder: pathlib.Path) -> pathlib.Path:
     """Makes `folder` hold the finished run of `job`: reads, resumes or trains it."""
     folder = pathlib.Path(folder)
-    config = job.config()
-    if (folder / "config.json").exists():
-        _check_folder(job, folder)
-        if (folder / "agent.npz").exists():
-            done = len(progress_file.read_progress(folder / "progress.csv"))
-            if done < job.episodes:
-                run.resume(folder, job.episodes, media=False)
-            return folder
-    run.prepare_run_folder(folder, overwrite=True)
-    run.train(config, job.seed, job.episodes, folder, media=False, preset=job.preset,
-              overrides=dict(job.overrides))
+    with run.folder_lock(folder):  # checked and written by this job alone
+        if (folder / "config.json").exists():
+            _check_folder(job, folder)
+            if (folder / "agent.npz").exists():
+                done = len(progress_file.read_progress(folder / "progress.csv"))
+                if done < job.episodes:
+                    run.resume(folder, job.episodes, media=False)
+                return folder
+        run.prepare_run_folder(folder, overwrite=True)
+        run.train(job.config(), job.seed, job.episodes, folder, media=False,
+                  preset=job.preset, overrides=dict(job.overrides))
     return folder
 
 
@@ -221,30 +222,37 @@ def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
                      object_store_memory=100 * 1024**2)
     try:
-        # A task whose worker or node dies runs again (its run restarts from the files it was
-        # given); its result is written once, by this process, when it first returns.
-        task = ray.remote(num_cpus=1, max_retries=3)(_run_job_files)
-        pending = {}
-        for job in jobs:
-            folder = root / job.name
-            files = {p.name: p.read_bytes() for p in folder.glob("*")
-                     if p.name in run.CHECKPOINT_FILES} if folder.is_dir() else {}
-            pending[task.remote(job, files)] = job
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            job = pending.pop(ready[0])
-            try:
-                files = ray.get(ready[0])
-            except ray.exceptions.RayError as error:
-                cause = (str(error).strip().splitlines() or [""])[-1]
-                raise RuntimeError(f"{job.name} failed on Ray ({type(error).__name__}: "
-                                   f"{cause}); the finished runs are kept: run the same "
-                                   "command to go on") from None
-            _write_files(root / job.name, files)
-            done(job)
+        with contextlib.ExitStack() as locks:  # each job's folder here, until it is written
+            _ray_tasks(ray, jobs, root, done, locks)
     finally:
         if started:
             ray.shutdown()
+
+
+def _ray_tasks(ray, jobs: list[Job], root: pathlib.Path, done: Callable,
+               locks: contextlib.ExitStack) -> None:
+    # A task whose worker or node dies runs again (its run restarts from the files it was
+    # given); its result is written once, by this process, when it first returns.
+    task = ray.remote(num_cpus=1, max_retries=3)(_run_job_files)
+    pending = {}
+    for job in jobs:
+        folder = root / job.name
+        locks.enter_context(run.folder_lock(folder))
+        files = {p.name: p.read_bytes() for p in folder.glob("*")
+                 if p.name in run.CHECKPOINT_FILES}
+        pending[task.remote(job, files)] = job
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        job = pending.pop(ready[0])
+        try:
+            files = ray.get(ready[0])
+        except ray.exceptions.RayError as error:
+            cause = (str(error).strip().splitlines() or [""])[-1]
+            raise RuntimeError(f"{job.name} failed on Ray ({type(error).__name__}: "
+                               f"{cause}); the finished runs are kept: run the same "
+                               "command to go on") from None
+        _write_files(root / job.name, files)
+        done(job)
 
 
 def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers: int = 1,
@@ -275,35 +283,15 @@ def run_all(jobs: list[Job], root: pathlib.Path, backend: str = "local", workers
 
 
 # --------------------------------------------------------------------- aggregation
-def _episodes(value: float) -> float | None:
-    return None if math.isinf(value) else value
-
-
 def summarize_group(jobs: list[Job], runs: dict[str, list[dict]]) -> dict:
-    """Episodes-to-success statistics of one group's seeds (unsolved counts as never)."""
+    """Episodes-to-success statistics of one group's seeds (`suite.progress.summarize`)."""
     first = jobs[0]
-    solved = [progress_file.episodes_to_success(runs[job.name]) for job in jobs]
-    filled = [math.inf if e is None else e for e in solved]
-    finals = [runs[job.name][-1] for job in jobs]
-    unsolved = first.episodes + 1  # what an unsolved run counts in the sum
     actor = first.config().actor
-    return {
-        "domain": first.domain, "task": first.task, "preset": first.preset,
-        "actor": actor, "overrides": dict(first.overrides),
-        "seeds": [job.seed for job in jobs], "episodes": first.episodes,
-        "episodes_to_success": solved,
-        "median": _episodes(progress_file.order_statistic(filled, 0.5)),
-        "q1": _episodes(progress_file.order_statistic(filled, 0.25)),
-        "q3": _episodes(progress_file.order_statistic(filled, 0.75)),
-        "solved": sum(e is not None for e in solved),
-        "episodes_sum": sum(unsolved if e is None else e for e in solved),
-        "median_final_success": float(np.median([r["success_fraction"] for r in finals])),
-        "mean_last_success": float(np.mean([progress_file.last_success(runs[job.name])
-                                            for job in jobs])),
-        "median_final_return": float(np.median([r["eval_mean_return"] for r in finals])),
-        "mean_wall_time": float(np.mean([r["wall_time"] for r in finals])),
-        "paper": PAPER_EPISODES.get((first.domain, first.task, actor)),
-    }
+    return {"domain": first.domain, "task": first.task, "preset": first.preset,
+            "actor": actor, "overrides": dict(first.overrides),
+            "seeds": [job.seed for job in jobs], "episodes": first.episodes,
+            **progress_file.summarize([runs[job.name] for job in jobs]),
+            "paper": PAPER_EPISODES.get((first.domain, first.task, actor))}
 
 
 def representative(jobs: list[Job], runs: dict[str, list[dict]]) -> Job:

@@ -8,12 +8,15 @@ the critic's value and the actor's torque over the state plane.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import fcntl
 import importlib.metadata
 import json
 import os
 import pathlib
 import platform
+import sys
 import time
 
 import numpy as np
@@ -40,6 +43,7 @@ MAP_AXES = {
     "acrobot": ((0, -0.6, 0.6, "shoulder angle q1 (rad, from upright)"),
                 (1, -1.2, 1.2, "elbow angle q2 (rad), velocities 0")),
 }
+LOCK_FILE = ".lock"  # held by the run that owns the folder (`folder_lock`)
 AGENT_FORMAT_VERSION = 2  # 2: the config of presets and critic kinds
 AGENT_KIND = "emrl.agent"
 
@@ -197,6 +201,12 @@ def train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | Non
     to one thread: its large products (the actor's batch fit) sum in another order with more
     threads, so the same seed gives the same run however many cores the machine has.
     """
+    with folder_lock(out) if out is not None else contextlib.nullcontext():
+        return _train(config, seed, episodes, out, progress, media, resume, preset, overrides)
+
+
+def _train(config: AgentConfig, seed: int, episodes: int, out: pathlib.Path | None, progress,
+           media: bool, resume: bool, preset: str | None, overrides: dict | None) -> Run:
     rng, env = training_start(config, seed)
     eval_env = suite.load(config.domain, config.task)
     agent, rows = restore(out, rng, env) if resume else (
@@ -268,6 +278,42 @@ def saved_config(out: pathlib.Path) -> tuple[AgentConfig, int]:
     """The config and seed a run folder's run was started with (its config.json)."""
     saved = json.loads((out / "config.json").read_text())
     return AgentConfig.from_dict(saved["config"]), int(saved["seed"])
+
+
+_HELD: dict[pathlib.Path, list] = {}  # folders this process holds: [open lock file, depth]
+
+
+@contextlib.contextmanager
+def folder_lock(folder):
+    """Holds an exclusive lock on a run folder for the block (fcntl.flock of its `.lock`,
+    which names the holder); the same process may nest it. Another process's lock raises
+    ValueError naming that process. The kernel drops a lock when its process dies, so a
+    killed run leaves none behind."""
+    folder = pathlib.Path(folder).resolve()
+    if folder not in _HELD:
+        if folder.exists() and not folder.is_dir():
+            raise ValueError(f"{folder} exists and is not a folder")
+        folder.mkdir(parents=True, exist_ok=True)
+        handle = open(folder / LOCK_FILE, "a+")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            handle.close()
+            raise ValueError(f"{folder} is in use by another run ({holder}); wait for it to "
+                             "end or choose another --out") from None
+        handle.truncate(0)
+        handle.write(f"pid {os.getpid()}: {' '.join(sys.argv)}")
+        handle.flush()
+        _HELD[folder] = [handle, 0]
+    _HELD[folder][1] += 1
+    try:
+        yield
+    finally:
+        _HELD[folder][1] -= 1
+        if not _HELD[folder][1]:
+            _HELD.pop(folder)[0].close()  # closing the file releases the lock
 
 
 def prepare_run_folder(out: pathlib.Path, overwrite: bool = False) -> None:

@@ -87,3 +87,30 @@ def last_success(rows: list[dict], episodes: int = LAST_EPISODES) -> float:
 def format_episodes(value: float | None) -> str:
     """An episodes-to-success figure as the tables print it: "never" for None or inf."""
     return "never" if value is None or math.isinf(value) else f"{value:g}"
+
+
+def summarize(runs: list[list[dict]]) -> dict:
+    """What every table prints of a group of runs (each a list of progress rows, one per
+    seed): episodes to success of each (None: never) with its median and quartiles (an
+    unsolved run counts as never), how many solved, their sum (an unsolved run as its budget
+    + 1), and the final and last-episodes success, return, swing-up time and wall time."""
+    solved = [episodes_to_success(rows) for rows in runs]
+    filled = [math.inf if e is None else e for e in solved]
+    finals = [rows[-1] for rows in runs]
+
+    def episodes(quantile):
+        value = order_statistic(filled, quantile)
+        return None if math.isinf(value) else value
+
+    return {
+        "episodes_to_success": solved, "median": episodes(0.5), "q1": episodes(0.25),
+        "q3": episodes(0.75), "solved": sum(e is not None for e in solved),
+        "episodes_sum": sum(len(rows) + 1 if e is None else e for e, rows in zip(solved, runs)),
+        "median_final_success": float(np.median([r["success_fraction"] for r in finals])),
+        "mean_last_success": float(np.mean([last_success(rows) for rows in runs])),
+        "median_final_return": float(np.median([r["eval_mean_return"] for r in finals])),
+        "median_swingup_time": float(np.median([r["swingup_time"] for r in finals])),
+        "mean_wall_time": float(np.mean([r["wall_time"] for r in finals])),
+        "wall_time_per_episode": float(np.mean([r["wall_time"] / len(rows)
+                                                for r, rows in zip(finals, runs)])),
+    }

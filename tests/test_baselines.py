@@ -9,7 +9,8 @@ import sac
 def _rows(solved_at, episodes=12, swingup=2.5, wall=1.0):
     return [{"episode": e, "solved": int(solved_at is not None and e >= solved_at),
              "success_fraction": 1.0 if solved_at is not None and e >= solved_at else 0.0,
-             "swingup_time": swingup, "wall_time": wall * e} for e in range(1, episodes + 1)]
+             "swingup_time": swingup, "eval_mean_return": 10.0 * e, "wall_time": wall * e}
+            for e in range(1, episodes + 1)]
 
 
 def test_summary_row_counts_unsolved_seeds_as_never():

@@ -97,7 +97,10 @@ def test_the_ladder_holds_every_difference_of_the_presets_once(task):
     paper = ladder.values(*task, "paper", presets.settable_keys())
     emrl = ladder.values(*task, "emrl", presets.settable_keys())
     assert {key for key in paper if paper[key] != emrl[key]} <= set(keys)
-    groups = ladder.groups(*task, seeds=[1, 2], episodes=5)
+    groups, invalid = ladder.groups(*task, seeds=[1, 2], episodes=5)
+    assert invalid == ([] if task[0] == "pendulum" else [
+        "emrl - actor fit: not a valid config (critic value_gradient needs online_critic=false "
+        "and actor_replay > 0), not run"])
     climb = [g for g in groups if g.direction == "climb"]
     assert climb[0].jobs[0].config() == presets.preset(*task, "paper")
     assert climb[-1].jobs[0].config() == presets.preset(*task, "emrl")
@@ -122,3 +125,16 @@ def test_the_bootstrap_interval_covers_the_difference_and_excludes_zero_when_cle
     assert low <= middle <= high and low > 10
     middle, low, high = ladder.bootstrap_difference(fast, fast[::-1].copy() + 0.1, np.mean)
     assert low < 0 < high
+
+
+def test_emrl_ladder_runs_every_group_and_writes_its_table_and_figure(tmp_path):
+    from emrl import cli
+
+    assert cli.main(["ladder", "--tasks", "pendulum/swingup", "--seeds", "1", "--episodes",
+                     "1", "--workers", "2", "--out", str(tmp_path)]) == 0
+    groups, _ = ladder.groups("pendulum", "swingup", [600], 1)
+    rows = [line for line in (tmp_path / "ladder.md").read_text().splitlines()
+            if line.startswith("| ") and not line.startswith("| group")]
+    assert [row.split(" | ")[0][2:] for row in rows] == [g.label for g in groups]
+    assert (tmp_path / "ladder-pendulum-swingup.png").stat().st_size > 10_000
+    assert len(list((tmp_path / "runs").iterdir())) == len({j for g in groups for j in g.jobs})
