@@ -8,7 +8,8 @@ import pytest
 from emrl.agent import Agent
 from emrl.critics import value_gradient
 from emrl.critics.common import NetInputs
-from emrl.critics.value_gradient import AffineModel, LinearField, Quadratic, ValueGradientCritic
+from emrl.critics.value_gradient import (AffineModel, LinearField, Line, Quadratic,
+                                         ValueGradientCritic)
 from emrl.presets import preset, with_overrides
 
 SCALE = np.array([0.3, 0.6, 2.0, 4.0])
@@ -47,7 +48,8 @@ def test_the_fields_line_integral_is_exact_and_zero_past_a_fall():
     points = start + v[..., None] * direction
     slopes = (field(points.reshape(-1, 4)).reshape(points.shape) * direction).sum(axis=2)
     trapezoid = (0.5 * (slopes[1:] + slopes[:-1]) * np.diff(v, axis=0)).sum(axis=0)
-    np.testing.assert_allclose(field.along_line(start, direction, length), trapezoid,
+    line = Line.of(start, direction, SCALE, inputs.fall_angle)
+    np.testing.assert_allclose(field.along(line, length), trapezoid,
                                atol=1e-5)  # the trapezoid's error at the jumps ~ its step
     assert np.all(trapezoid[:3] != 0)
 

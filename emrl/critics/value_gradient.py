@@ -18,6 +18,8 @@ docs/decisions/27-value-gradient-critic.md and 28-dhp-guards.md.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from emrl.config import AgentConfig
@@ -71,7 +73,7 @@ class Quadratic:
 class LinearField:
     """A gradient field dV/dx = [1, w] C, linear in the scaled state w = x / scale, 0 at
     fallen states (V is flat past a fall: terminal); not constrained to be a gradient (C's
-    linear part need not be symmetric), so V is read along paths (`along_line`)."""
+    linear part need not be symmetric), so V is read along paths (`along`)."""
 
     def __init__(self, inputs: NetInputs, coefficients: np.ndarray):
         self.inputs = inputs
@@ -95,20 +97,42 @@ class LinearField:
         w = np.atleast_2d(states) / scale
         return np.concatenate([np.ones((w.shape[0], 1)), w], axis=1)
 
-    def along_line(self, start: np.ndarray, direction: np.ndarray,
-                   length: np.ndarray) -> np.ndarray:
-        """The integral of the field along x(v) = start + v direction, v from 0 to `length`
-        (signed), (N,): exact, as the field is linear in v where the line is not fallen,
-        an interval of v (every angle within +-fall_angle), and 0 elsewhere."""
-        start, direction = np.atleast_2d(start), np.atleast_2d(direction)
-        w_start, w_direction = start / self.scale, direction / self.scale
+    def along(self, line: Line, length: np.ndarray) -> np.ndarray:
+        """The integral of the field along `line`, v from 0 to `length` (signed), (N,): exact,
+        as the field is linear in v where the line is not fallen, and 0 elsewhere."""
         linear = self.coefficients[1:]
-        slope_0 = ((self.coefficients[0] + w_start @ linear) * direction).sum(axis=1)
-        slope_1 = ((w_direction @ linear) * direction).sum(axis=1)
+        slope_0 = ((self.coefficients[0] + line.scaled_start @ linear) * line.direction).sum(
+            axis=1)
+        slope_1 = ((line.scaled_direction @ linear) * line.direction).sum(axis=1)
+
+        def primitive(v):
+            return slope_0 * v + 0.5 * slope_1 * v * v
+        return (primitive(np.clip(length, line.low, line.high))
+                - primitive(np.clip(np.zeros_like(length), line.low, line.high)))
+
+
+@dataclasses.dataclass(frozen=True)
+class Line:
+    """Lines x(v) = start + v direction, (N, S) each, scaled by the state scale, and the
+    interval of v (low, high) where every angle is within +-`limit` (all of it for a limit
+    of 0; an empty interval is one point): what a field's integral along them needs, kept
+    for fields fitted one after another."""
+
+    start: np.ndarray
+    direction: np.ndarray
+    scaled_start: np.ndarray
+    scaled_direction: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+
+    @classmethod
+    def of(cls, start: np.ndarray, direction: np.ndarray, scale: np.ndarray,
+           limit: float) -> Line:
+        """The lines from `start` along `direction`, unfallen within +-`limit` rad."""
+        start, direction = np.atleast_2d(start), np.atleast_2d(direction)
         low, high = np.full(start.shape[0], -np.inf), np.full(start.shape[0], np.inf)
-        limit = self.inputs.fall_angle
         if limit > 0:
-            angles = self.scale.size // 2
+            angles = start.shape[1] // 2
             with np.errstate(divide="ignore", invalid="ignore"):
                 ends = (np.stack([-limit - start[:, :angles], limit - start[:, :angles]])
                         / direction[:, :angles])
@@ -116,14 +140,10 @@ class LinearField:
             inside = np.abs(start[:, :angles]) <= limit
             low = np.max(np.where(still, np.where(inside, -np.inf, np.inf), ends.min(axis=0)),
                          axis=1, initial=-np.inf)
-            high = np.min(np.where(still, np.where(inside, np.inf, -np.inf), ends.max(axis=0)),
-                          axis=1, initial=np.inf)
-        high = np.maximum(low, high)  # an empty interval: the same point twice
-
-        def primitive(v):
-            return slope_0 * v + 0.5 * slope_1 * v * v
-        return (primitive(np.clip(length, low, high))
-                - primitive(np.clip(np.zeros_like(length), low, high)))
+            high = np.min(np.where(still, np.where(inside, np.inf, -np.inf),
+                                   ends.max(axis=0)), axis=1, initial=np.inf)
+        return cls(start, direction, start / scale, direction / scale, low,
+                   np.maximum(low, high))
 
 
 class AffineModel:
@@ -193,7 +213,8 @@ class ValueGradientCritic:
         states = np.atleast_2d(states)
         if not self.ready:
             return np.zeros(states.shape[0])
-        return self.field.along_line(np.zeros_like(states), states, np.ones(states.shape[0]))
+        line = Line.of(np.zeros_like(states), states, self.state_scale, self.config.fall_angle)
+        return self.field.along(line, np.ones(states.shape[0]))
 
     def q(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Q(x, u) = R^(x, u) + gamma^k V(x^'(x, u)), (N,), V read as V(x^'(x, 0)) plus the
@@ -204,7 +225,8 @@ class ValueGradientCritic:
         actions = np.reshape(actions, -1)
         rewards, start = _rewards_and_starts(self.model, states, actions)
         return rewards + self.config.gamma ** self.config.hold * (
-            _rise(self.model, self.field, start, actions) + self.value(start))
+            self.field.along(_outcome_lines(self.model, start, self.config), actions)
+            + self.value(start))
 
     def step(self, state, action, reward: float, discount: float, next_state, omega) -> None:
         """No on-line learning (the config requires online_critic=false)."""
@@ -245,11 +267,12 @@ class ValueGradientCritic:
         rewards, start = _rewards_and_starts(model, np.repeat(states, grid.size, axis=0),
                                              grid_actions)
         solve = np.linalg.pinv(LinearField.design(states, self.state_scale))
+        outcomes = _outcome_lines(model, start, cfg)  # the same lines every round
 
         def target_actions(field: LinearField) -> np.ndarray:
             """u of (14), held: the soft-max mean of Q on the grid at `states`."""
             # Q on the grid but for V(x^'(x, 0)), a constant per state the soft-max ignores
-            q = (rewards + discount * _rise(model, field, start, grid_actions)).reshape(
+            q = (rewards + discount * field.along(outcomes, grid_actions)).reshape(
                 -1, grid.size)
             return softmax_policy(q, cfg.temperature) @ grid
 
@@ -330,8 +353,7 @@ def _rewards_and_starts(model: AffineModel, states: np.ndarray,
     return rewards, start
 
 
-def _rise(model: AffineModel, field: LinearField, start: np.ndarray,
-          actions: np.ndarray) -> np.ndarray:
-    """V(x^'(x, u)) - V(x^'(x, 0)) along the model's line of outcomes, (N,)."""
-    return field.along_line(start, np.broadcast_to(model.action_direction, start.shape),
-                            actions)
+def _outcome_lines(model: AffineModel, start: np.ndarray, config: AgentConfig) -> Line:
+    """The model's lines of outcomes x^'(x, v), v the held action, from x^'(x, 0) (N, S)."""
+    return Line.of(start, np.broadcast_to(model.action_direction, start.shape),
+                   np.asarray(config.state_scale, float), config.fall_angle)
