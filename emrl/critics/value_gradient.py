@@ -196,7 +196,10 @@ class LeastSquaresFit:
         self.state_scale = np.asarray(config.state_scale, float)
         self.torque_limit = float(torque_limit)
 
-    def model(self, buffer: np.ndarray, steps: dict | None) -> AffineModel | None:
+    def learn(self, steps: dict | None) -> None:
+        """After each episode, its new transitions `steps` (least squares reads the buffer)."""
+
+    def model(self, buffer: np.ndarray) -> AffineModel | None:
         """The affine model of the buffer's transitions (x, u, R, gamma^k, x')."""
         return AffineModel.fit(buffer, self.state_scale, self.torque_limit, MODEL_ANGLE)
 
@@ -232,20 +235,22 @@ class OnlineEMFit(LeastSquaresFit):
         self.field_net.add_unit(np.zeros(size), np.zeros(size))
         self._before = self.field_net.state_dict()
 
-    def model(self, buffer: np.ndarray, steps: dict | None) -> AffineModel | None:
-        """The model net after on-line EM on the episode's new near transitions (`steps`),
-        with R^ fitted on the buffer's; None while the buffer holds fewer than least squares
-        would need."""
+    def learn(self, steps: dict | None) -> None:
+        """On-line EM of the model net on the episode's new near-upright transitions."""
+        if steps is None:
+            return
         size = self.state_scale.size
-        scale = np.append(self.state_scale, self.torque_limit)
-        steps = steps or {"states": np.zeros((0, size)), "actions": np.zeros(0),
-                          "next_states": np.zeros((0, size))}
         rows = np.abs(steps["states"][:, :size // 2]).max(axis=1) <= MODEL_ANGLE
-        inputs = np.concatenate([steps["states"][rows], steps["actions"][rows, None]], axis=1)
         if rows.any():
-            self.model_net.partial_fit(inputs / scale,
+            inputs = np.concatenate([steps["states"][rows], steps["actions"][rows, None]],
+                                    axis=1)
+            self.model_net.partial_fit(inputs / np.append(self.state_scale, self.torque_limit),
                                        steps["next_states"][rows] - steps["states"][rows])
-        least_squares = super().model(buffer, steps)
+
+    def model(self, buffer: np.ndarray) -> AffineModel | None:
+        """The model net's x', with R^ fitted on the buffer; None while the buffer holds
+        fewer near transitions than least squares would need."""
+        least_squares = super().model(buffer)
         if least_squares is None:
             return None
         return AffineModel(_affine(self.model_net), least_squares.reward)
@@ -337,10 +342,11 @@ class ValueGradientCritic:
         """Refits the model and the field on the buffer's transitions (x, u, R, gamma^k, x')
         and the episode's new `steps` (`joined_steps`), if any; keeps the last fit while too
         few states are near the upright."""
+        self.fits.learn(steps)
         near = self.near_states()
         if near.shape[0] < self.config.value_gradient_min_states:
             return
-        model = self.fits.model(self.buffer.data, steps)
+        model = self.fits.model(self.buffer.data)
         if model is None:
             return
         field = self._dual_heuristic(model, near)
