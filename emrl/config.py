@@ -12,8 +12,7 @@ import json
 from emrl.ngnet import NGnetConfig
 
 ACTORS = ("softmax", "gradient")
-CRITICS = ("q", "v_advantage", "v_model", "value_gradient", "value_gradient_ngnet")
-VALUE_GRADIENT = ("value_gradient", "value_gradient_ngnet")
+CRITICS = ("q", "v_advantage", "v_model", "value_gradient")
 ACTOR_FITS = ("importance", "quadrature")
 ACTOR_UPDATES = ("online", "batch")
 TRAIN_INITS = ("default", "upright", "bottom", "uniform", "mixed")
@@ -49,7 +48,7 @@ class AgentConfig:
     actor: str
     """"softmax": the paper's stochastic actor (III-C); "gradient": the previous method"""
     critic: str
-    """what learns Q: "q" (one NGnet, (13)), "v_advantage", "v_model", "value_gradient(_ngnet)\""""
+    """what learns Q: "q" (one NGnet, (13)), "v_advantage", "v_model" or "value_gradient\""""
     train_init: str
     """training starts: the task's default, or (pendulum) upright, bottom, uniform, mixed"""
     gamma: float
@@ -147,12 +146,12 @@ class AgentConfig:
         rules = [
             (self.train_init == "default" or self.domain == "pendulum",
              "train_init other than default is for the pendulum"),
-            (self.critic not in VALUE_GRADIENT or self.domain == "acrobot",
+            (self.critic != "value_gradient" or self.domain == "acrobot",
              "critic value_gradient is for the acrobot (its V is fitted about the upright)"),
-            (self.critic not in VALUE_GRADIENT or (not self.online_critic and self.actor_replay),
+            (self.critic != "value_gradient" or (not self.online_critic and self.actor_replay),
              "critic value_gradient needs online_critic=false and actor_replay > 0"),
             (not self.restarts or self.fall_angle, "restarts needs fall_angle > 0"),
-            (not (self.late_ridge and self.critic in VALUE_GRADIENT),
+            (not (self.late_ridge and self.critic == "value_gradient"),
              "late_ridge is for the NGnet critics"),
             (not (self.actor_replay and self.actor == "softmax"
                   and self.actor_fit == "importance"),

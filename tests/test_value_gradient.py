@@ -247,35 +247,3 @@ def test_value_gradient_is_for_the_acrobot_and_learns_between_episodes_only():
         with_overrides(config, {"value_gradient_min_states": "0"})
     with pytest.raises(ValueError, match="between episodes only"):
         Agent(config, 5.0).critic.step(np.zeros(4), 0.0, 1.0, 0.99, np.zeros(4), None)
-
-
-def test_the_ngnet_kind_learns_the_same_model_and_riccati_field_by_on_line_em(monkeypatch):
-    """value_gradient_ngnet: the model's x' and the field are one-unit NGnets trained by
-    on-line EM; on the linear system they come to least squares' model and Riccati's field,
-    with the nets' prior and ridge made negligible (the toy system's states spread far less
-    than u, which a ridge relative to the inputs' trace would shrink), and are saved and
-    loaded with the agent."""
-    rng = np.random.default_rng(1)
-    config = near_config(quadrature_points=201, critic="value_gradient_ngnet")
-    slight = {"prior_samples": 0.01, "ridge": 1e-9}
-    config = dataclasses.replace(config,
-                                 model_net=dataclasses.replace(config.model_net, **slight),
-                                 critic_net=dataclasses.replace(config.critic_net, **slight))
-    buffer, a, b, q, r = _linear_system(rng, 5.0, 400)
-    guards(monkeypatch)
-    monkeypatch.setattr(value_gradient, "DHP_ROUNDS", 300)
-    critic = ValueGradientCritic(config, 5.0)
-    assert set(critic.nets()) == {"critic_model", "critic_field"}
-    critic.buffer.data = buffer
-    critic.fit({"states": buffer[:, :4], "actions": buffer[:, 4], "next_states": buffer[:, 7:]})
-    assert all(net.n_units == 1 for net in critic.nets().values())
-    np.testing.assert_allclose(critic.model.state_slope, a.T, atol=2e-3)
-    linear = -2 * SCALE[:, None] * _riccati(a, b, q, r, config.gamma ** config.hold)
-    np.testing.assert_allclose(critic.field.coefficients[1:], linear,
-                               atol=5e-3 * np.abs(linear).max())
-    loaded = ValueGradientCritic(config, 5.0)
-    loaded.load_state_arrays(critic.state_arrays())
-    x, u = buffer[:20, :4], np.linspace(-2, 2, 20)
-    np.testing.assert_array_equal(loaded.q(x, u), critic.q(x, u))
-    for name, net in loaded.nets().items():
-        np.testing.assert_array_equal(net.regressors, critic.nets()[name].regressors)

@@ -5,7 +5,6 @@
 - `v_model`: Q = R^(x, u) + gamma^k V(x^'(x, u)), an NGnet V and an NGnet model of the held
   action's outcome.
 - `value_gradient`: no NGnets; an affine model and a linear dV/dx by DHP, about the upright.
-- `value_gradient_ngnet`: the same with the model's x' and dV/dx one-unit NGnets (on-line EM).
 
 `make_critic(config, torque_limit)` builds the kind `config.critic` names. Every kind keeps
 the same `TransitionBuffer` of decision transitions, whose states the actor is fitted at.
@@ -60,8 +59,7 @@ def make_critic(config: AgentConfig, torque_limit: float) -> Critic:
     from emrl.critics import q, v_advantage, v_model, value_gradient
 
     kinds = {"q": q.QCritic, "v_advantage": v_advantage.AdvantageCritic,
-             "v_model": v_model.ModelCritic, "value_gradient": value_gradient.ValueGradientCritic,
-             "value_gradient_ngnet": value_gradient.ValueGradientCritic}
+             "v_model": v_model.ModelCritic, "value_gradient": value_gradient.ValueGradientCritic}
     return kinds[config.critic](config, torque_limit)
 
 

@@ -24,9 +24,7 @@ import numpy as np
 
 from emrl.config import AgentConfig
 from emrl.critics import quadrature_grid, softmax_policy
-from emrl.critics.common import (NetInputs, TransitionBuffer, joined_steps, load_nets,
-                                 net_arrays)
-from emrl.ngnet import NGnet
+from emrl.critics.common import NetInputs, TransitionBuffer, joined_steps
 
 MODEL_ANGLE = 0.25  # rad: the affine model's transitions have every angle within this
 DHP_ROUNDS = 100  # value-iteration rounds of each fit
@@ -188,104 +186,9 @@ class AffineModel:
         return self.reward.gradient(inputs)[:, :states.shape[1]]
 
 
-class LeastSquaresFit:
-    """The `value_gradient` kind's fits: the model by least squares on the buffer's
-    near-upright transitions, each DHP round's field by least squares at DHP's states."""
-
-    def __init__(self, config: AgentConfig, torque_limit: float):
-        self.state_scale = np.asarray(config.state_scale, float)
-        self.torque_limit = float(torque_limit)
-
-    def learn(self, steps: dict | None) -> None:
-        """After each episode, its new transitions `steps` (least squares reads the buffer)."""
-
-    def model(self, buffer: np.ndarray) -> AffineModel | None:
-        """The affine model of the buffer's transitions (x, u, R, gamma^k, x')."""
-        return AffineModel.fit(buffer, self.state_scale, self.torque_limit, MODEL_ANGLE)
-
-    def field_solver(self, states: np.ndarray):
-        """A function from DHP's targets (N, S) at `states` to the field's coefficients."""
-        solve = np.linalg.pinv(LinearField.design(states, self.state_scale))
-        return lambda targets: solve @ targets
-
-    def keep(self, kept: bool) -> None:
-        """After a fit: whether its field was kept (a least-squares fit holds no state)."""
-
-    def nets(self) -> dict[str, NGnet]:
-        """No NGnets."""
-        return {}
-
-
-class OnlineEMFit(LeastSquaresFit):
-    """The `value_gradient_ngnet` kind's fits: the model's x' and the field dV/dx are NGnets
-    of one unit each (one unit: an affine map, the same form as the least-squares fits)
-    trained by on-line EM (6)-(9): the model on each episode's near-upright transitions as
-    they come, the field on each DHP round's targets as one mini-batch. The reward model R^
-    stays quadratic by least squares: a one-unit NGnet is linear, and DHP needs dR/dx."""
-
-    def __init__(self, config: AgentConfig, torque_limit: float):
-        super().__init__(config, torque_limit)
-        size = self.state_scale.size
-        one = {"max_units": 1}
-        self.model_net = NGnet(size + 1, size,
-                               dataclasses.replace(config.ngnet("model_net"), **one))
-        self.field_net = NGnet(size, size,
-                               dataclasses.replace(config.ngnet("critic_net"), **one))
-        self.model_net.add_unit(np.zeros(size + 1), np.zeros(size))
-        self.field_net.add_unit(np.zeros(size), np.zeros(size))
-        self._before = self.field_net.state_dict()
-
-    def learn(self, steps: dict | None) -> None:
-        """On-line EM of the model net on the episode's new near-upright transitions."""
-        if steps is None:
-            return
-        size = self.state_scale.size
-        rows = np.abs(steps["states"][:, :size // 2]).max(axis=1) <= MODEL_ANGLE
-        if rows.any():
-            inputs = np.concatenate([steps["states"][rows], steps["actions"][rows, None]],
-                                    axis=1)
-            self.model_net.partial_fit(inputs / np.append(self.state_scale, self.torque_limit),
-                                       steps["next_states"][rows] - steps["states"][rows])
-
-    def model(self, buffer: np.ndarray) -> AffineModel | None:
-        """The model net's x', with R^ fitted on the buffer; None while the buffer holds
-        fewer near transitions than least squares would need."""
-        least_squares = super().model(buffer)
-        if least_squares is None:
-            return None
-        return AffineModel(_affine(self.model_net), least_squares.reward)
-
-    def field_solver(self, states: np.ndarray):
-        """A function from DHP's targets (N, S) at `states` to the field net's coefficients
-        after one on-line EM mini-batch on them."""
-        self._before = self.field_net.state_dict()
-        scaled = states / self.state_scale
-
-        def solve(targets):
-            self.field_net.partial_fit(scaled, targets, batch_size=scaled.shape[0])
-            return _affine(self.field_net)
-        return solve
-
-    def keep(self, kept: bool) -> None:
-        """A discarded fit's rounds are undone in the field net."""
-        if not kept:
-            self.field_net.load_state_dict(self._before)
-
-    def nets(self) -> dict[str, NGnet]:
-        """The model's and the field's nets."""
-        return {"critic_model": self.model_net, "critic_field": self.field_net}
-
-
-def _affine(net: NGnet) -> np.ndarray:
-    """A one-unit NGnet's y = W~ x~ as the coefficients [1, w] C, (N + 1, D)."""
-    regressor = net.regressors[0]  # (D, N + 1), the constant last
-    return np.concatenate([regressor[:, -1:].T, regressor[:, :-1].T])
-
-
 class ValueGradientCritic:
-    """Q(x, u) from an affine model and a DHP-learned linear dV/dx (module docstring), fitted
-    by least squares or, for `value_gradient_ngnet`, as one-unit NGnets by on-line EM; it
-    learns between episodes only. Q = 0 until the buffer has
+    """Q(x, u) from an affine model and a DHP-learned linear dV/dx (module docstring), no
+    NGnets; it learns between episodes only. Q = 0 until the buffer has
     `value_gradient_min_states` states near the upright."""
 
     has_value = True
@@ -296,8 +199,6 @@ class ValueGradientCritic:
         self.inputs = NetInputs(config, torque_limit)
         self.state_scale, self.torque_limit = self.inputs.state_scale, float(torque_limit)
         self.buffer = TransitionBuffer(len(config.state_scale), config.buffer_size)
-        self.fits = (OnlineEMFit if config.critic == "value_gradient_ngnet"
-                     else LeastSquaresFit)(config, torque_limit)
         self.model: AffineModel | None = None
         self.field: LinearField | None = None
 
@@ -334,23 +235,20 @@ class ValueGradientCritic:
     def replay(self, episodes: list[dict[str, np.ndarray]], omega,
                rng: np.random.Generator) -> None:
         """Between episodes: the episode's transitions join the buffer, then `fit`."""
-        steps = joined_steps(episodes, self.config)
-        self.buffer.extend(steps)
-        self.fit(steps)
+        self.buffer.extend(joined_steps(episodes, self.config))
+        self.fit()
 
-    def fit(self, steps: dict[str, np.ndarray] | None = None) -> None:
-        """Refits the model and the field on the buffer's transitions (x, u, R, gamma^k, x')
-        and the episode's new `steps` (`joined_steps`), if any; keeps the last fit while too
-        few states are near the upright."""
-        self.fits.learn(steps)
+    def fit(self) -> None:
+        """Refits the model and the field on the buffer's transitions (x, u, R, gamma^k, x');
+        keeps the last fit while too few states are near the upright."""
         near = self.near_states()
         if near.shape[0] < self.config.value_gradient_min_states:
             return
-        model = self.fits.model(self.buffer.data)
+        model = AffineModel.fit(self.buffer.data, self.state_scale, self.torque_limit,
+                                MODEL_ANGLE)
         if model is None:
             return
         field = self._dual_heuristic(model, near)
-        self.fits.keep(field is not None)
         if field is not None:
             self.model, self.field = model, field
 
@@ -368,7 +266,7 @@ class ValueGradientCritic:
         grid_actions = np.tile(grid, states.shape[0])  # the model's, fixed: outcomes once
         rewards, start = _rewards_and_starts(model, np.repeat(states, grid.size, axis=0),
                                              grid_actions)
-        solve = self.fits.field_solver(states)
+        solve = np.linalg.pinv(LinearField.design(states, self.state_scale))
         outcomes = _outcome_lines(model, start, cfg)  # the same lines every round
 
         def target_actions(field: LinearField) -> np.ndarray:
@@ -383,7 +281,7 @@ class ValueGradientCritic:
         for round_ in range(DHP_ROUNDS):
             actions = target_actions(field)
             _, after = model.outcome(states, actions)
-            field = LinearField(self.inputs, solve(  # DHP
+            field = LinearField(self.inputs, solve @ (  # DHP
                 model.reward_slope(states, actions)
                 + discount * field(after) @ model.state_slope.T))
             sizes[round_] = np.abs(field.coefficients).max()
@@ -398,14 +296,13 @@ class ValueGradientCritic:
         return field
 
     # ----------------------------------------------------------------- files
-    def nets(self) -> dict[str, NGnet]:
-        """The fits' NGnets (none for least squares)."""
-        return self.fits.nets()
+    def nets(self) -> dict:
+        """No NGnets."""
+        return {}
 
     def state_arrays(self) -> dict[str, np.ndarray]:
-        """The buffer, the nets and, once fitted, the coefficients
-        ("critic_value_gradient/...")."""
-        arrays = {"critic_buffer": self.buffer.data, **net_arrays(self.nets())}
+        """The buffer and, once fitted, the coefficients ("critic_value_gradient/...")."""
+        arrays = {"critic_buffer": self.buffer.data}
         if self.ready:
             parts = {"change": self.model.change, "reward_constant": self.model.reward.constant,
                      "reward_linear": self.model.reward.linear,
@@ -418,7 +315,6 @@ class ValueGradientCritic:
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
         """Inverse of `state_arrays`."""
         self.buffer.data = np.array(arrays["critic_buffer"], dtype=float)
-        load_nets(arrays, self.nets())
         prefix = "critic_value_gradient/"
         if prefix + "field" not in arrays:
             return
