@@ -15,7 +15,7 @@ import pathlib
 import tempfile
 import time
 
-from emrl import reproduce, run
+from emrl import reproduce
 from suite import progress as progress_file
 
 

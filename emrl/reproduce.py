@@ -27,7 +27,6 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Iterable
 
-import numpy as np
 from threadpoolctl import threadpool_limits
 
 from emrl import config as config_lib
