@@ -261,6 +261,8 @@ def _run_jobs(args, jobs: list, name: str) -> int:
 
     from emrl import reproduce, run
 
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
     run.make_writable_folder(args.out / "runs")
     with tqdm(total=len(jobs), unit="run", desc=name) as bar:
         return reproduce.run_all(jobs, args.out / "runs", args.backend, args.workers,
@@ -272,8 +274,6 @@ def _command(args) -> str:
 
 
 def _seeds(args) -> range:
-    if args.address and args.backend != "ray":
-        raise ValueError("--address needs --backend ray")
     return range(args.first_seed, args.first_seed + args.seeds)
 
 

@@ -107,11 +107,11 @@ def groups(domain: str, task: str, seeds, episodes: int) -> tuple[list[Group], l
     return runnable, invalid
 
 
-def _scores(group: Group, runs: dict[str, list[dict]]) -> tuple[np.ndarray, np.ndarray]:
-    """Each seed's episodes to success (unsolved: the budget + 1) and whether it solved."""
-    solved = [progress_file.episodes_to_success(runs[job.name]) for job in group.jobs]
-    budget = group.jobs[0].episodes + 1
-    return (np.array([budget if e is None else e for e in solved], float),
+def _scores(stats: dict, episodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each seed's episodes to success (unsolved: the budget + 1) and whether it solved, from
+    the group's `suite.progress.summarize`."""
+    solved = stats["episodes_to_success"]
+    return (np.array([episodes + 1 if e is None else e for e in solved], float),
             np.array([e is not None for e in solved], float))
 
 
@@ -136,19 +136,22 @@ def compare(groups_: list[Group], runs: dict[str, list[dict]]) -> list[dict]:
     """Each group's statistics, and its differences from its reference: the group below it
     climbing, emrl descending."""
     top = next(g for g in groups_ if g.direction == "climb" and g.jobs[0].preset == "emrl")
+    stats = {g.label: progress_file.summarize([runs[job.name] for job in g.jobs])
+             for g in groups_}
     rows, below = [], None
     for group in groups_:
-        stats = progress_file.summarize([runs[job.name] for job in group.jobs])
+        episodes = group.jobs[0].episodes
         row = {"label": group.label, "direction": group.direction,
-               **{key: stats[key] for key in ("median", "q1", "q3", "solved",
-                                              "median_final_success", "mean_last_success")},
-               "seeds": len(group.jobs), "episodes": group.jobs[0].episodes}
+               **{key: stats[group.label][key] for key in (
+                   "median", "q1", "q3", "solved", "median_final_success",
+                   "mean_last_success")},
+               "seeds": len(group.jobs), "episodes": episodes}
         reference = below if group.direction == "climb" else top
         if reference is not None:
-            (episodes, solved), (ref_episodes, ref_solved) = (_scores(group, runs),
-                                                            _scores(reference, runs))
+            (mine, solved), (theirs, ref_solved) = (_scores(stats[group.label], episodes),
+                                                    _scores(stats[reference.label], episodes))
             row["reference"] = reference.label
-            row["median_difference"] = bootstrap_difference(episodes, ref_episodes, np.median)
+            row["median_difference"] = bootstrap_difference(mine, theirs, np.median)
             row["solved_difference"] = bootstrap_difference(solved, ref_solved, np.mean)
         rows.append(row)
         if group.direction == "climb":
@@ -169,10 +172,9 @@ def table(rows: list[dict]) -> str:
              "mean success, last 10 | vs | median difference [95% CI] | solved difference "
              "[95% CI] |", "|---|---|---|---|---|---|---|---|"]
     for row in rows:
-        median, q1, q3 = (progress_file.format_episodes(row[key])
-                          for key in ("median", "q1", "q3"))
         lines.append(
-            f"| {row['label']} | {median} ({q1}-{q3}) | {row['solved']} / {row['seeds']} | "
+            f"| {row['label']} | {progress_file.format_quartiles(row)} | "
+            f"{row['solved']} / {row['seeds']} | "
             f"{row['median_final_success']:.2f} | {row['mean_last_success']:.2f} | "
             f"{row.get('reference', '-')} | {_interval(row.get('median_difference'))} | "
             f"{_interval(row.get('solved_difference'))} |")

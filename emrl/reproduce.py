@@ -338,11 +338,9 @@ def results_table(groups: list[dict]) -> str:
              "|---|---|---|---|---|---|---|---|"]
     for g in groups:
         settings = ", ".join(f"{k}={v}" for k, v in g["overrides"].items()) or "-"
-        median, q1, q3 = (progress_file.format_episodes(g[key])
-                          for key in ("median", "q1", "q3"))
         lines.append(
             f"| {g['domain']} {g['task']} | {g['preset']} | {settings} | "
-            f"{median} ({q1}-{q3}), {g['episodes_sum']} | "
+            f"{progress_file.format_quartiles(g)}, {g['episodes_sum']} | "
             f"{g['solved']} / {len(g['seeds'])} (budget {g['episodes']}) | "
             f"{g['median_final_success']:.2f} | {g['mean_last_success']:.2f} | "
             f"{g['paper'] if g['paper'] else '-'} |")

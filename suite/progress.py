@@ -89,6 +89,12 @@ def format_episodes(value: float | None) -> str:
     return "never" if value is None or math.isinf(value) else f"{value:g}"
 
 
+def format_quartiles(stats: dict) -> str:
+    """A `summarize` result's episodes to success as the tables print it: "median (q1-q3)"."""
+    median, q1, q3 = (format_episodes(stats[key]) for key in ("median", "q1", "q3"))
+    return f"{median} ({q1}-{q3})"
+
+
 def summarize(runs: list[list[dict]]) -> dict:
     """What every table prints of a group of runs (each a list of progress rows, one per
     seed): episodes to success of each (None: never) with its median and quartiles (an
