@@ -52,26 +52,38 @@ class Agent:
         """A stochastic action and its log density under the current actor (III-D 1-1)."""
         return self.actor.act(state, rng)
 
+    def omega(self, states: np.ndarray) -> np.ndarray:
+        """The deterministic actor Omega(x) for a batch of states, (T,): the actor's own, or
+        with `deterministic` "critic" the one of its MODE_CANDIDATES heaviest units' outputs
+        of highest Q."""
+        if self.config.deterministic != "critic":
+            return self.actor.deterministic(states)
+        states = np.atleast_2d(states)
+        candidates = self.actor.candidates(states)  # (T, K)
+        q = self.critic.q(np.repeat(states, candidates.shape[1], axis=0),
+                          candidates.reshape(-1)).reshape(candidates.shape)
+        return candidates[np.arange(candidates.shape[0]), q.argmax(axis=1)]
+
     def deterministic_policy(self, states: np.ndarray) -> np.ndarray:
-        """The deterministic actor Omega(x) for a batch of states, (T, 1)."""
-        return self.actor.deterministic(states)[:, None]
+        """Omega(x) as the evaluation takes a policy, (T, 1)."""
+        return self.omega(states)[:, None]
 
     def value(self, states: np.ndarray) -> np.ndarray:
         """The critic's value of states (T,): its own V, or Q(x, Omega(x)) for a Q critic."""
         if self.critic.has_value:
             return self.critic.value(states)
-        return self.critic.q(states, self.actor.deterministic(states))
+        return self.critic.q(states, self.omega(states))
 
     def critic_step(self, state, action, reward, discount, next_state) -> None:
         """On-line critic learning at one decision step (III-D 1-3), target (13)."""
-        self.critic.step(state, action, reward, discount, next_state, self.actor.deterministic)
+        self.critic.step(state, action, reward, discount, next_state, self.omega)
 
     def learn_episode(self, episodes: list[Episode],
                       rng: np.random.Generator) -> dict[str, float]:
         """After an episode (its trajectories, one per start): critic replay, then actor
         learning (III-D 2)."""
         data = [episode.arrays() for episode in episodes]
-        self.critic.replay(data, self.actor.deterministic, rng)
+        self.critic.replay(data, self.omega, rng)
         diagnostics = critic_diagnostics(self.critic, data)
         if not self.critic.ready:  # nothing yet for the actor to learn from
             diagnostics["actor_weight_ess"] = float("nan")

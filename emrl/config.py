@@ -15,6 +15,7 @@ ACTORS = ("softmax", "gradient")
 CRITICS = ("q", "v_advantage", "v_model", "value_gradient")
 ACTOR_FITS = ("importance", "quadrature")
 ACTOR_UPDATES = ("online", "batch")
+DETERMINISTIC = ("mean", "mode", "critic")
 TRAIN_INITS = ("default", "upright", "bottom", "uniform", "mixed")
 NETS = ("critic_net", "model_net", "actor_net")
 
@@ -101,6 +102,8 @@ class AgentConfig:
     """std of the first actor's u, N m"""
     actor_grid: int
     """> 0: the actor starts as this many units per state dimension; 0: one unit"""
+    deterministic: str
+    """Omega(x): "mean", E[u|x]; "mode", "critic": the top units' output likeliest, of best Q"""
     gradient_step: float
     """previous method: the actor's target is u + gradient_step dQ/du"""
     gradient_noise: float
@@ -119,8 +122,6 @@ class AgentConfig:
     """learning episodes before late_ridge applies"""
     value_gradient_near: float
     """value_gradient: its DHP states are the buffer's within this scaled norm of the upright"""
-    value_gradient_min_states: int
-    """value_gradient: no fit below this many such states"""
     produce_distance: float
     """every net: a unit is produced at a sample farther than this (Mahalanobis) from all"""
     delete_count: float
@@ -138,7 +139,8 @@ class AgentConfig:
 
     def __post_init__(self):
         choices = {"actor": ACTORS, "critic": CRITICS, "actor_fit": ACTOR_FITS,
-                   "actor_update": ACTOR_UPDATES, "train_init": TRAIN_INITS}
+                   "actor_update": ACTOR_UPDATES, "train_init": TRAIN_INITS,
+                   "deterministic": DETERMINISTIC}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {', '.join(allowed)}; "
@@ -151,6 +153,9 @@ class AgentConfig:
             (self.critic != "value_gradient" or (not self.online_critic and self.actor_replay),
              "critic value_gradient needs online_critic=false and actor_replay > 0"),
             (not self.restarts or self.fall_angle, "restarts needs fall_angle > 0"),
+            (self.deterministic == "mean" or self.actor == "softmax",
+             "deterministic other than mean is for the soft-max actor (the gradient actor's "
+             "is its mean)"),
             (not (self.late_ridge and self.critic == "value_gradient"),
              "late_ridge is for the NGnet critics"),
             (not (self.actor_replay and self.actor == "softmax"
@@ -161,8 +166,7 @@ class AgentConfig:
             if not ok:
                 raise ValueError(message)
         counts = ("hold", "quadrature_points", "actor_iterations", "replay_batch",
-                  "actor_batch", "buffer_size", "model_batch", "max_units",
-                  "value_gradient_min_states")
+                  "actor_batch", "buffer_size", "model_batch", "max_units")
         sizes = ("replay_sweeps", "value_replay", "model_sweeps", "model_samples",
                  "actor_replay", "actor_states", "actor_grid", "late_ridge_episode")
         positive = ("temperature", "max_log_weight", "initial_exploration", "gradient_step",

@@ -3,7 +3,8 @@
 `tests/data/default_configs.json` holds what `default_config` gave each shipped combination
 (task, actor, critic) before the presets replaced it; every preset value must equal the value
 it replaced, and every value that became a constant must have had that constant's value. The
-`paper` preset is the `faithful` configuration it replaced with the changes PAPER_CHANGES.
+`paper` preset is the `faithful` configuration it replaced with the changes PAPER_CHANGES;
+a value a decision record changed since is in ADOPTED.
 """
 
 import json
@@ -34,14 +35,19 @@ def _old_kind(old: dict) -> str:
 PAPER_CHANGES = {"actor_grid": 0, "max_log_weight": float("inf"), "delete_count": 0.5,
                  "critic_net.max_discount": 1.0, "model_net.max_discount": 1.0,
                  "actor_net.max_discount": 1.0}
+# Fields added since, at the value that every earlier config had in effect.
+ADDED = {"deterministic": "mean"}  # the deterministic actor was the expected output
+# Values changed by a decision record since the presets replaced default_config.
+ADOPTED = {}
 
 
 def _old_config(column) -> dict:
-    """The default_config a preset replaced; for `paper`, faithful's with PAPER_CHANGES."""
+    """The default_config a preset replaced, with ADDED and ADOPTED; for `paper`,
+    faithful's with ADDED and PAPER_CHANGES."""
     domain, task, name = column
     if name != "paper":
-        return OLD["/".join(column)]
-    old = json.loads(json.dumps(OLD[f"{domain}/{task}/faithful"]))
+        return {**ADDED, **OLD["/".join(column)], **ADOPTED.get(column, {})}
+    old = {**ADDED, **json.loads(json.dumps(OLD[f"{domain}/{task}/faithful"]))}
     for key, value in PAPER_CHANGES.items():
         head, _, tail = key.partition(".")
         if tail:
@@ -75,6 +81,7 @@ def test_each_preset_is_the_default_config_it_replaced(column):
     assert old["actor_states_weighted"] == (old["actor_states"] > 0)
     assert old["value_replay_lambda"] == 0 and old["value_target"] == "behaviour"
     assert old["model_iterations"] == 0 and not old["model_step"]
+    assert old["value_gradient_min_states"] == value_gradient.MIN_STATES
     if old["value_gradient"]:
         assert (old["value_gradient_rounds"], old["value_gradient_growth"],
                 old["value_gradient_bound"], old["value_gradient_stable"],

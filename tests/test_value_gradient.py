@@ -211,7 +211,7 @@ def test_the_critic_waits_for_near_states_and_the_actor_with_it(monkeypatch):
     assert not agent.critic.ready
     np.testing.assert_array_equal(agent.critic.q(np.zeros((3, 4)), [0.0, 1.0, 2.0]), 0.0)
     rng = np.random.default_rng(2)
-    buffer, *_ = _linear_system(rng, 5.0, config.value_gradient_min_states - 1)
+    buffer, *_ = _linear_system(rng, 5.0, value_gradient.MIN_STATES - 1)
     far = buffer.copy()
     far[:, [0, 7]] += 0.2  # away from the upright
     agent.critic.buffer.data = np.concatenate([far, buffer])
@@ -243,7 +243,5 @@ def test_value_gradient_is_for_the_acrobot_and_learns_between_episodes_only():
     config = preset("acrobot", "balance")
     with pytest.raises(ValueError, match="needs online_critic=false"):
         with_overrides(config, {"online_critic": "true"})
-    with pytest.raises(ValueError, match="value_gradient_min_states"):
-        with_overrides(config, {"value_gradient_min_states": "0"})
     with pytest.raises(ValueError, match="between episodes only"):
         Agent(config, 5.0).critic.step(np.zeros(4), 0.0, 1.0, 0.99, np.zeros(4), None)

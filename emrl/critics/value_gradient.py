@@ -26,6 +26,7 @@ from emrl.config import AgentConfig
 from emrl.critics import quadrature_grid, softmax_policy
 from emrl.critics.common import NetInputs, TransitionBuffer, joined_steps
 
+MIN_STATES = 50  # no fit while fewer buffer states are within value_gradient_near
 MODEL_ANGLE = 0.25  # rad: the affine model's transitions have every angle within this
 DHP_ROUNDS = 100  # value-iteration rounds of each fit
 GROWTH_ROUNDS = 10  # divergence compares the largest coefficient over windows this long
@@ -189,7 +190,7 @@ class AffineModel:
 class ValueGradientCritic:
     """Q(x, u) from an affine model and a DHP-learned linear dV/dx (module docstring), no
     NGnets; it learns between episodes only. Q = 0 until the buffer has
-    `value_gradient_min_states` states near the upright."""
+    MIN_STATES states near the upright."""
 
     has_value = True
 
@@ -242,7 +243,7 @@ class ValueGradientCritic:
         """Refits the model and the field on the buffer's transitions (x, u, R, gamma^k, x');
         keeps the last fit while too few states are near the upright."""
         near = self.near_states()
-        if near.shape[0] < self.config.value_gradient_min_states:
+        if near.shape[0] < MIN_STATES:
             return
         model = AffineModel.fit(self.buffer.data, self.state_scale, self.torque_limit,
                                 MODEL_ANGLE)

@@ -294,6 +294,29 @@ class NGnet(OnlineEM, BatchEM):
         mixed = self._unit_weights(xt) @ self._regressor.reshape(self.n_units, -1)
         return np.einsum("tdk,tk->td", mixed.reshape(xt.shape[0], self.output_dim, self._k), xt)
 
+    def components(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """N_i(x) (T, M) and every unit's output W~_i x~ (T, M, D), for a batch (T, N)."""
+        self._require_units()
+        xt = self._augment(self._check_x(x))
+        return self._unit_weights(xt), self._unit_outputs(xt)
+
+    def mode(self, x, candidates: int, mixture: int, low: float = -np.inf,
+             high: float = np.inf) -> np.ndarray:
+        """The most probable output among the outputs W~_i x~ of the `candidates` units of
+        largest N_i(x), each clipped to [low, high] first, under the mixture P(y | x) of the
+        `mixture` units of largest N_i(x) (the others' share is negligible); (T, D)."""
+        weights, outputs = self.components(x)
+        units = heaviest(weights, min(max(mixture, candidates), self.n_units))  # (T, R)
+        weights = np.take_along_axis(weights, units, axis=1)
+        outputs = np.take_along_axis(outputs, units[:, :, None], axis=1)  # (T, R, D)
+        points = np.take_along_axis(outputs, heaviest(weights, candidates)[:, :, None], axis=1)
+        points = np.clip(points, low, high)
+        # sum_i N_i(x) Normal(y; W~_i x~, sigma_i^2 I) at each point, (T, K)
+        variance = self._variance[units][:, None, :]
+        residual = ((points[:, :, None, :] - outputs[:, None, :, :]) ** 2).sum(axis=3)
+        density = (weights[:, None, :] * np.exp(-0.5 * residual / variance)
+                   * variance ** (-0.5 * self.output_dim)).sum(axis=2)
+        return points[np.arange(points.shape[0]), density.argmax(axis=1)]
 
     def log_conditional(self, x, y) -> np.ndarray:
         """log P(y | x, theta) for a batch -> (T,)."""
@@ -423,3 +446,11 @@ class NGnet(OnlineEM, BatchEM):
             return cls.from_state_dict(arrays)
         except (KeyError, ValueError, np.linalg.LinAlgError) as error:
             raise ValueError(f"{path}: broken NGnet state ({error})") from None
+
+
+def heaviest(weights: np.ndarray, count: int) -> np.ndarray:
+    """The indices (T, count) of each row's `count` largest `weights` (T, M), largest first."""
+    count = min(count, weights.shape[1])
+    units = np.argpartition(-weights, count - 1, axis=1)[:, :count]
+    order = np.argsort(-np.take_along_axis(weights, units, axis=1), axis=1, kind="stable")
+    return np.take_along_axis(units, order, axis=1)
