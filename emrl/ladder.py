@@ -22,7 +22,8 @@ from suite import progress as progress_file
 
 # Per task, the rungs in order: a name and the keys it changes (to their `emrl` values).
 # The order: the nets' numerics first, then what the task shows the learner (starts, falls),
-# the time scale of an action, the critic's learning and form, last the actor's fit.
+# the time scale of an action, the critic's learning and form, the actor's fit, last the
+# deterministic actor that is scored.
 RUNGS = {
     ("pendulum", "swingup"): (
         ("forgetting", ("critic_net.max_discount", "model_net.max_discount",
@@ -35,6 +36,7 @@ RUNGS = {
         ("actor fit", ("actor_fit", "actor_replay", "actor_states", "actor_update",
                        "actor_batch", "max_log_weight", "actor_net.min_variance")),
         ("actor grid", ("actor_grid",)),
+        ("omega by the critic", ("deterministic",)),
     ),
     ("acrobot", "balance"): (
         ("forgetting", ("critic_net.max_discount", "model_net.max_discount",
