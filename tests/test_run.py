@@ -41,7 +41,7 @@ def test_load_agent_acts_like_the_trained_deterministic_actor(pendulum_run):
         action = loaded.act(time_step.observation)
         assert action.shape == (1,) and abs(action[0]) <= 5.0
         state = run.observation_vector(time_step.observation)
-        assert action[0] == loaded.agent.actor.deterministic(state[None])[0]
+        assert action[0] == loaded.agent.omega(state[None])[0]
         time_step = env.step(action)
 
 
@@ -51,7 +51,7 @@ def test_the_value_policy_slice_holds_the_critics_value_and_the_actors_torque(pe
     assert xs[0] == -np.pi and ys[-1] == 8.0 and value.shape == torque.shape == (11, 11)
     state = np.array([[xs[3], ys[7]]])  # row = velocity, column = angle
     assert value[7, 3] == pytest.approx(agent.critic.value(state)[0], rel=1e-12)
-    assert torque[7, 3] == pytest.approx(agent.actor.deterministic(state)[0], rel=1e-12)
+    assert torque[7, 3] == pytest.approx(agent.omega(state)[0], rel=1e-12)
     assert value.std() > 0  # a trained critic is not flat
 
 
