@@ -624,9 +624,8 @@ def test_the_mode_actor_is_the_most_probable_unit_output_within_the_limit():
     actor.net.add_unit(x, [4.8], width=0.2)
     states = np.random.default_rng(0).uniform([-0.3, -1.0], [0.3, 1.0], (50, 2))
     omega = actor.deterministic(states)
-    np.testing.assert_array_equal(
-        omega, actor.net.mode(actor.features(states), MODE_CANDIDATES, MODE_MIXTURE, -5.0,
-                       5.0)[:, 0])
+    expected = actor.net.mode(actor.features(states), MODE_CANDIDATES, MODE_MIXTURE, -5.0, 5.0)
+    np.testing.assert_array_equal(omega, expected[:, 0])
     assert np.all(np.abs(omega) <= 5.0)
     assert actor.deterministic(np.zeros((1, 2)))[0] == pytest.approx(4.8)
     mean = SoftmaxActor(dataclasses.replace(config, deterministic="mean"), 5.0)

@@ -306,7 +306,7 @@ class NGnet(OnlineEM, BatchEM):
         largest N_i(x), each clipped to [low, high] first, under the mixture P(y | x) of the
         `mixture` units of largest N_i(x) (the others' share is negligible); (T, D)."""
         weights, outputs = self.components(x)
-        units = heaviest(weights, min(max(mixture, candidates), self.n_units))  # (T, R)
+        units = heaviest(weights, max(mixture, candidates))  # (T, R)
         weights = np.take_along_axis(weights, units, axis=1)
         outputs = np.take_along_axis(outputs, units[:, :, None], axis=1)  # (T, R, D)
         points = np.take_along_axis(outputs, heaviest(weights, candidates)[:, :, None], axis=1)
