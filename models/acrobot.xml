@@ -19,7 +19,10 @@
 -->
 <mujoco model="acrobot">
   <compiler angle="radian"/>
-  <option timestep="0.005" integrator="RK4" gravity="0 0 -9.8"/>
+  <option timestep="0.005" integrator="RK4" gravity="0 0 -9.8">
+    <!-- No geom collides and nothing is constrained: both stages are skipped. -->
+    <flag contact="disable" constraint="disable"/>
+  </option>
   <visual>
     <global offwidth="1280" offheight="960"/>
     <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/>
