@@ -67,7 +67,7 @@ TABLE = {
     "restarts": (False, False, False, True, True, False),
     "late_ridge": (1e-3, 0.0, 0.0, 0.0, 0.0, 0.0),
     "late_ridge_episode": (15, 15, 15, 15, 15, 15),
-    "value_gradient_near": (0.1, 0.1, 0.1, 0.1, 0.1, 0.1),
+    "value_gradient_near": (0.1, 0.1, 0.1, 0.2, 0.1, 0.1),
     "produce_distance": (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),
     "delete_count": (0.0, 0.0, 0.5, 0.0, 0.0, 0.5),
     "max_units": (300, 300, 300, 300, 300, 300),

@@ -38,7 +38,8 @@ PAPER_CHANGES = {"actor_grid": 0, "max_log_weight": float("inf"), "delete_count"
 # Fields added since, at the value that every earlier config had in effect.
 ADDED = {"deterministic": "mean"}  # the deterministic actor was the expected output
 # Values changed by a decision record since the presets replaced default_config.
-ADOPTED = {("pendulum", "swingup", "emrl"): {"deterministic": "critic"}}  # record 46
+ADOPTED = {("pendulum", "swingup", "emrl"): {"deterministic": "critic"},  # record 46
+           ("acrobot", "balance", "emrl"): {"value_gradient_near": 0.2}}  # record 48
 
 
 def _old_config(column) -> dict:
