@@ -46,8 +46,8 @@ RUNGS = {
         ("actor fit", ("actor_fit", "quadrature_points", "actor_replay", "actor_update",
                        "actor_iterations", "actor_anchor", "actor_memory", "actor_batch",
                        "max_log_weight", "actor_net.ridge", "actor_net.min_variance")),
-        ("critic value_gradient", ("critic", "online_critic", "trace_lambda", "replay_batch",
-                                    "value_gradient_near")),
+        ("critic value_gradient", ("critic", "online_critic", "trace_lambda", "replay_batch")),
+        ("DHP region", ("value_gradient_near",)),
     ),
 }
 BOOTSTRAP_RESAMPLES = 10_000
