@@ -5,7 +5,7 @@ rule (`suite/evaluation.py`). A quantile over seeds, not one seed's curve, is as
 that dips for an episode or two (both tasks do, now and then) does not fail the test, while a
 learner that stops learning does. Measured with `emrl reproduce --seeds 4 --first-seed 0
 --tasks pendulum/swingup --presets emrl --episodes 30 --no-figures` (solved after episodes
-7, 9, 6, 9) and the same for acrobot/balance with 12 episodes (11, 4, 8, 7).
+7, 9, 6, 9) and the same for acrobot/balance with 12 episodes (4, 9, 3, 4).
 """
 
 import math
