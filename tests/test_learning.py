@@ -5,12 +5,17 @@ rule (`suite/evaluation.py`). A quantile over seeds, not one seed's curve, is as
 that dips for an episode or two (both tasks do, now and then) does not fail the test, while a
 learner that stops learning does. Measured with `emrl reproduce --seeds 4 --first-seed 0
 --tasks pendulum/swingup --presets emrl --episodes 30 --no-figures` (solved after episodes
-7, 9, 6, 9) and the same for acrobot/balance with 12 episodes (4, 9, 3, 4).
+7, 9, 6, 9) and the same for acrobot/balance with 12 episodes (4, 9, 3, 4). The last test
+checks benchmarks/learned_return_calibration.py, which counts how often a learner passes a
+test of this kind over the seed draws of its runs (record 47).
 """
 
 import math
+from itertools import combinations
 
 import numpy as np
+import pytest
+from learned_return_calibration import pass_probability  # benchmarks/
 
 from emrl import run
 from emrl.presets import preset
@@ -40,3 +45,13 @@ def test_acrobot_emrl_solves_three_of_four_seeds_within_10_episodes():
     assert sum(episode is not None for episode in solved) >= 3, solved
     assert all(math.isnan(rows[0]["actor_weight_ess"]) for rows in runs)  # no fit yet
     assert sum(rows[-1]["eval_mean_return"] >= 800.0 for rows in runs) >= 3
+
+
+def test_the_calibration_counts_passing_subsets_as_enumerating_them_does():
+    rng = np.random.default_rng(0)
+    solved, steady = list(rng.random(9) < 0.7), list(rng.random(9) < 0.6)
+    for n, k in ((4, 3), (6, 5)):
+        draws = list(combinations(range(9), n))
+        passing = sum(sum(solved[i] for i in draw) >= k and sum(steady[i] for i in draw) >= k
+                      for draw in draws)
+        assert pass_probability(solved, steady, n, k) == pytest.approx(passing / len(draws))

@@ -1,6 +1,6 @@
 """How often a healthy learner passes a learned-return test of k-of-n seeds (record 47).
 
-    python benchmarks/test_calibration.py RUNS
+    python benchmarks/learned_return_calibration.py RUNS
 
 RUNS is a folder of run folders (`emrl reproduce`'s OUT/runs) of one preset on one task. A
 test passes for n runs when at least k = ceil(0.75 n) are solved within E episodes and at
