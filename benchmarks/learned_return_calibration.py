@@ -2,11 +2,10 @@
 
     python benchmarks/learned_return_calibration.py RUNS
 
-RUNS is a folder of run folders (`emrl reproduce`'s OUT/runs) of one preset on one task. A
-test passes for n runs when at least k = ceil(0.75 n) are solved within E episodes and at
-least k are steady: an evaluation return of 800 or more after episode E alone, or as the
-median over episodes E-2 to E. Printed, for n in 4, 6, 8 and E in 10, 12, 15: the fraction
-of all n-run subsets of RUNS that pass, counted exactly.
+RUNS is a folder of run folders (`emrl reproduce`'s OUT/runs) of one preset on one task. A test
+passes for n runs when at least k = ceil(0.75 n) are solved within E episodes and at least k
+are steady: a return of 800 or more after episode E alone, or as the median over episodes E-2
+to E. Printed, for n in 4, 6, 8 and E in 10, 12, 15: the share of n-run subsets that pass.
 """
 
 import itertools
@@ -39,8 +38,7 @@ def main(folder: pathlib.Path) -> None:
     print(f"{len(runs)} runs; pass probability with the return of episode E / the median")
     for n, budget in itertools.product((4, 6, 8), (10, 12, 15)):
         solved = [e is not None and e <= budget for e in first]
-        returns = np.array([[row["eval_mean_return"] for row in rows[budget - 3:budget]]
-                            for rows in runs])
+        returns = np.array([[r["eval_mean_return"] for r in rows[budget - 3:budget]] for rows in runs])
         alone, median = returns[:, -1] >= 800.0, np.median(returns, axis=1) >= 800.0
         k = math.ceil(0.75 * n)
         print(f"n={n} k={k} E={budget}: {pass_probability(solved, alone, n, k):.3f} / "
@@ -48,4 +46,6 @@ def main(folder: pathlib.Path) -> None:
 
 
 if __name__ == "__main__":
+    if len(sys.argv) != 2 or not pathlib.Path(sys.argv[1]).is_dir():
+        sys.exit("usage: python benchmarks/learned_return_calibration.py RUNS (a folder of runs)")
     main(pathlib.Path(sys.argv[1]))
