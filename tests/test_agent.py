@@ -337,7 +337,7 @@ def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
 
 def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and_is_saved():
     config = with_overrides(preset("pendulum", "swingup"),
-                            {"late_ridge": "1e-3", "late_ridge_episode": "1"})
+                            {"late_ridge": "1e-3", "late_episode": "1"})
     ridges = []
 
     def check(critic, lengths, x, y, batch_size):
@@ -368,6 +368,26 @@ def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and
     assert critic.q_net.config.ridge == 1e-3  # the Q form's critic_net
     with pytest.raises(ValueError, match="late_ridge is for the NGnet critics"):
         dataclasses.replace(preset("acrobot", "balance"), late_ridge=1e-3)
+
+
+def test_late_actor_memory_is_the_actor_fits_memory_after_its_episode_and_is_saved():
+    """The batch fit keeps actor_memory of its sums for late_episode episodes, then
+    late_actor_memory; the agent's episode count survives its state arrays."""
+    config, env, agent, rng = _pendulum_learner(
+        4, late_actor_memory=0.95, late_episode=2, actor_states=20, quadrature_points=3,
+        replay_sweeps=1, value_replay=0)
+    memories = []
+    original = agent.actor.net.fit_grid
+    agent.actor.net.fit_grid = lambda *a, **k: (memories.append(k["memory"]),
+                                                original(*a, **k))[1]
+    for _ in range(3):
+        agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
+    assert memories == [config.actor_memory, config.actor_memory, 0.95]
+    assert agent_module.Agent.from_state_arrays(agent.state_arrays()).episodes == 3
+    with pytest.raises(ValueError, match="late_actor_memory is for actor_update=batch"):
+        dataclasses.replace(preset("pendulum", "swingup", "paper"), late_actor_memory=0.9)
+    with pytest.raises(ValueError, match="late_actor_memory"):
+        with_overrides(config, {"late_actor_memory": "1.0"})
 
 
 class _RandomActor:
@@ -422,7 +442,7 @@ def _pendulum_learner(seed: int, **changes):
 
 def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_buffer():
     config, env, agent, rng = _pendulum_learner(
-        0, actor_replay=100, actor_batch=45, model_sweeps=2, model_samples=0, model_batch=30,
+        0, actor_replay=100, model_sweeps=2, model_samples=0, model_batch=30,
         replay_sweeps=1, quadrature_points=5)
     for _ in range(2):  # 140 decision transitions in the buffer
         agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
@@ -446,7 +466,7 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     np.testing.assert_allclose(weights.sum(), 100.0)  # normalised per state
     with pytest.raises(ValueError, match="actor_replay needs actor_fit=quadrature"):
         dataclasses.replace(config, actor_fit="importance")
-    for key in ("model_sweeps", "model_batch", "actor_batch", "actor_replay", "actor_states"):
+    for key in ("model_sweeps", "model_batch", "actor_replay", "actor_states", "late_episode"):
         with pytest.raises(ValueError, match=key):
             with_overrides(config, {key: "-1"})
 

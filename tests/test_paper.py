@@ -28,7 +28,7 @@ def test_the_paper_preset_holds_the_papers_values(task):
         "q", "softmax", "importance", "online")
     assert config.online_critic and config.hold == 1 and config.replay_batch == 1  # every step
     assert config.trace_lambda == 0 and config.replay_sweeps == 0  # target (13) alone
-    assert config.actor_replay == 0 and config.actor_batch == 1  # (22) at the episode's samples
+    assert config.actor_replay == 0  # (22) at the episode's samples
     assert config.actor_grid == 0 and config.delete_count > 0  # units produced and deleted
     assert all(getattr(config, net).max_discount == 1.0 for net in NETS)  # lambda(t) -> 1
     assert config.max_log_weight == np.inf and config.train_init == "default"
