@@ -74,8 +74,8 @@ class SoftmaxActor(_NGnetActor):
         return min(max(u, -self.torque_limit), self.torque_limit), float(log_density[0])
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
-              critic: Critic, rng: np.random.Generator, count: float = 1.0,
-              memory: float | None = None) -> dict[str, float]:
+              critic: Critic, rng: np.random.Generator,
+              count: float = 1.0) -> dict[str, float]:
         """Fits the actor to the soft-max policy at `states`, each state counting as `count`
         samples (a subsample standing for a larger set); returns weight diagnostics.
 
@@ -83,7 +83,7 @@ class SoftmaxActor(_NGnetActor):
         "batch": `actor_iterations` of weighted batch EM over the same samples, from the
         current units (a unit is produced first at each state far from all units), each unit
         anchored by `actor_anchor` pseudo-samples of its old parameters, keeping the fraction
-        `memory` (default `actor_memory`) of their sums from before.
+        `actor_memory` of their sums from before.
 
         `actor_fit` "importance": the E-step weight (20b), h = P(i|x,u) exp(Q(x,u)/T) /
         P(u|x,theta_0), in the log domain, clipped at `max_log_weight` above its mean and scaled
@@ -92,7 +92,6 @@ class SoftmaxActor(_NGnetActor):
         samples (x, u_j) on a grid of u with weights pi(u_j|x), normalised per state.
         """
         cfg = self.config
-        memory = cfg.actor_memory if memory is None else memory
         inputs = self._inputs(states)
         if cfg.actor_fit == "importance":
             log_w = critic.q(states, actions) / cfg.temperature - behaviour_log_density  # (20b)
@@ -112,11 +111,11 @@ class SoftmaxActor(_NGnetActor):
             self.net.produce(inputs, means)
             if cfg.actor_fit == "importance":
                 self.net.fit(xs, us, n_iter=cfg.actor_iterations, tol=0.0, weight=weights,
-                             anchor=cfg.actor_anchor, memory=memory)
+                             anchor=cfg.actor_anchor, memory=cfg.actor_memory)
             else:
                 self.net.fit_grid(inputs, grid, weights.reshape(pi.shape),
                                   n_iter=cfg.actor_iterations, tol=0.0,
-                                  anchor=cfg.actor_anchor, memory=memory)
+                                  anchor=cfg.actor_anchor, memory=cfg.actor_memory)
             return {"actor_weight_ess": float(effective)}
         if cfg.actor_fit == "quadrature":  # the samples (x, u_j), state by state
             xs = np.repeat(inputs, grid.size, axis=0)
@@ -138,12 +137,12 @@ class GradientActor(_NGnetActor):
         return float(np.clip(u, -self.torque_limit, self.torque_limit)), float(log_density)
 
     def learn(self, states: np.ndarray, actions: np.ndarray, behaviour_log_density: np.ndarray,
-              critic: Critic, rng: np.random.Generator, count: float = 1.0,
-              memory: float | None = None) -> dict[str, float]:
+              critic: Critic, rng: np.random.Generator,
+              count: float = 1.0) -> dict[str, float]:
         """The NGnet toward the Q-ascent targets at the saved states, each counting as `count`
         samples: one shuffled step-wise pass of on-line EM, or with `actor_update` "batch"
-        `actor_iterations` of batch EM from the current units (anchored and with `memory` as
-        the soft-max actor's batch fit)."""
+        `actor_iterations` of batch EM from the current units (anchored and with memory as the
+        soft-max actor's batch fit)."""
         cfg = self.config
         current = self.deterministic(states)
         targets = current + cfg.gradient_step * action_gradient(critic, states, current,
@@ -153,8 +152,7 @@ class GradientActor(_NGnetActor):
         if cfg.actor_update == "batch":
             self.net.produce(inputs, targets)
             self.net.fit(inputs, targets, n_iter=cfg.actor_iterations, tol=0.0, weight=count,
-                         anchor=cfg.actor_anchor,
-                         memory=cfg.actor_memory if memory is None else memory)
+                         anchor=cfg.actor_anchor, memory=cfg.actor_memory)
             return {"actor_weight_ess": 1.0}
         order = rng.permutation(targets.shape[0])
         self.net.partial_fit(inputs[order], targets[order], weight=count)

@@ -47,7 +47,6 @@ class Agent:
         self.torque_limit = float(torque_limit)
         self.critic = make_critic(config, torque_limit)
         self.actor = make_actor(config, torque_limit)
-        self.episodes = 0  # learning episodes so far (`late_episode`)
 
     def act(self, state: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
         """A stochastic action and its log density under the current actor (III-D 1-1)."""
@@ -83,29 +82,24 @@ class Agent:
                       rng: np.random.Generator) -> dict[str, float]:
         """After an episode (its trajectories, one per start): critic replay, then actor
         learning (III-D 2)."""
-        cfg = self.config
-        self.episodes += 1
-        memory = (cfg.late_actor_memory if cfg.late_actor_memory
-                  and self.episodes > cfg.late_episode else cfg.actor_memory)
         data = [episode.arrays() for episode in episodes]
         self.critic.replay(data, self.omega, rng)
         diagnostics = critic_diagnostics(self.critic, data)
         if not self.critic.ready:  # nothing yet for the actor to learn from
             diagnostics["actor_weight_ess"] = float("nan")
-        elif cfg.actor_replay:  # the buffer's states: no actions or densities needed
-            states = self.critic.buffer.states(cfg.actor_replay)
+        elif self.config.actor_replay:  # the buffer's states: no actions or densities needed
+            states = self.critic.buffer.states(self.config.actor_replay)
             count = 1.0  # how many of the buffer's states each fitted state stands for
-            if 0 < cfg.actor_states < states.shape[0]:
-                count = states.shape[0] / cfg.actor_states
-                states = states[rng.choice(states.shape[0], cfg.actor_states, replace=False)]
-            diagnostics.update(self.actor.learn(states, None, None, self.critic, rng, count,
-                                                memory))
+            if 0 < self.config.actor_states < states.shape[0]:
+                count = states.shape[0] / self.config.actor_states
+                states = states[rng.choice(states.shape[0], self.config.actor_states,
+                                           replace=False)]
+            diagnostics.update(self.actor.learn(states, None, None, self.critic, rng, count))
         else:
             diagnostics.update(self.actor.learn(
                 np.concatenate([d["states"][:-1] for d in data]),
                 np.concatenate([d["actions"] for d in data]),
-                np.concatenate([d["log_densities"] for d in data]), self.critic, rng,
-                memory=memory))
+                np.concatenate([d["log_densities"] for d in data]), self.critic, rng))
         return diagnostics
 
     @property
@@ -122,8 +116,7 @@ class Agent:
         """The agent as flat arrays: the critic's, the actor's net ("actor/field"), the config."""
         return {**self.critic.state_arrays(), **net_arrays(self.actor.nets()),
                 "agent_config": np.array(self.config.to_json()),
-                "torque_limit": np.array(self.torque_limit),
-                "agent_episodes": np.array(self.episodes)}
+                "torque_limit": np.array(self.torque_limit)}
 
     @classmethod
     def from_state_arrays(cls, arrays: dict[str, np.ndarray]) -> Agent:
@@ -132,7 +125,6 @@ class Agent:
         agent = cls(config, float(arrays["torque_limit"]))
         agent.critic.load_state_arrays(arrays)
         load_nets(arrays, agent.actor.nets())
-        agent.episodes = int(arrays["agent_episodes"])
         return agent
 
 

@@ -115,11 +115,9 @@ class AgentConfig:
     restarts: bool
     """with fall_angle: a fall is followed by a fresh start until the episode's time limit"""
     late_ridge: float
-    """> 0: critic_net's ridge becomes this after late_episode episodes"""
-    late_actor_memory: float
-    """> 0: actor_memory becomes this after late_episode episodes"""
-    late_episode: int
-    """learning episodes before late_ridge and late_actor_memory apply"""
+    """> 0: critic_net's ridge becomes this after late_ridge_episode episodes"""
+    late_ridge_episode: int
+    """learning episodes before late_ridge applies"""
     value_gradient_near: float
     """value_gradient: its DHP states are the buffer's within this scaled norm of the upright"""
     produce_distance: float
@@ -158,8 +156,6 @@ class AgentConfig:
              "is its mean)"),
             (not (self.late_ridge and self.critic == "value_gradient"),
              "late_ridge is for the NGnet critics"),
-            (not self.late_actor_memory or self.actor_update == "batch",
-             "late_actor_memory is for actor_update=batch (the on-line fit keeps no memory)"),
             (not (self.actor_replay and self.actor == "softmax"
                   and self.actor_fit == "importance"),
              "actor_replay needs actor_fit=quadrature (the buffer keeps no behaviour densities)"),
@@ -170,7 +166,7 @@ class AgentConfig:
         counts = ("hold", "quadrature_points", "actor_iterations", "replay_batch",
                   "buffer_size", "model_batch", "max_units")
         sizes = ("replay_sweeps", "value_replay", "model_sweeps", "model_samples",
-                 "actor_replay", "actor_states", "actor_grid", "late_episode")
+                 "actor_replay", "actor_states", "actor_grid", "late_ridge_episode")
         positive = ("temperature", "max_log_weight", "initial_exploration", "gradient_step",
                     "gradient_noise", "value_gradient_near", "produce_distance")
         checks = {name: isinstance(getattr(self, name), int) and getattr(self, name) >= 1
@@ -180,9 +176,7 @@ class AgentConfig:
         checks.update({name: getattr(self, name) > 0 for name in positive})
         checks.update({
             "gamma": 0 < self.gamma < 1, "trace_lambda": 0 <= self.trace_lambda <= 1,
-            "actor_memory": 0 <= self.actor_memory < 1,
-            "late_actor_memory": 0 <= self.late_actor_memory < 1,
-            "actor_anchor": self.actor_anchor >= 0,
+            "actor_memory": 0 <= self.actor_memory < 1, "actor_anchor": self.actor_anchor >= 0,
             "model_action_width": self.model_action_width >= 0,
             "fall_angle": self.fall_angle >= 0, "late_ridge": self.late_ridge >= 0,
             "delete_count": self.delete_count >= 0, "discount_a": 0 < self.discount_a < 1,

@@ -337,7 +337,7 @@ def test_value_replay_fits_v_over_the_buffer_toward_one_step_targets():
 
 def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and_is_saved():
     config = with_overrides(preset("pendulum", "swingup"),
-                            {"late_ridge": "1e-3", "late_episode": "1"})
+                            {"late_ridge": "1e-3", "late_ridge_episode": "1"})
     ridges = []
 
     def check(critic, lengths, x, y, batch_size):
@@ -369,25 +369,6 @@ def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and
     with pytest.raises(ValueError, match="late_ridge is for the NGnet critics"):
         dataclasses.replace(preset("acrobot", "balance"), late_ridge=1e-3)
 
-
-def test_late_actor_memory_is_the_actor_fits_memory_after_its_episode_and_is_saved():
-    """The batch fit keeps actor_memory of its sums for late_episode episodes, then
-    late_actor_memory; the agent's episode count survives its state arrays."""
-    config, env, agent, rng = _pendulum_learner(
-        4, late_actor_memory=0.95, late_episode=2, actor_states=20, quadrature_points=3,
-        replay_sweeps=1, value_replay=0)
-    memories = []
-    original = agent.actor.net.fit_grid
-    agent.actor.net.fit_grid = lambda *a, **k: (memories.append(k["memory"]),
-                                                original(*a, **k))[1]
-    for _ in range(3):
-        agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
-    assert memories == [config.actor_memory, config.actor_memory, 0.95]
-    assert agent_module.Agent.from_state_arrays(agent.state_arrays()).episodes == 3
-    with pytest.raises(ValueError, match="late_actor_memory is for actor_update=batch"):
-        dataclasses.replace(preset("pendulum", "swingup", "paper"), late_actor_memory=0.9)
-    with pytest.raises(ValueError, match="late_actor_memory"):
-        with_overrides(config, {"late_actor_memory": "1.0"})
 
 
 class _RandomActor:
@@ -466,7 +447,7 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     np.testing.assert_allclose(weights.sum(), 100.0)  # normalised per state
     with pytest.raises(ValueError, match="actor_replay needs actor_fit=quadrature"):
         dataclasses.replace(config, actor_fit="importance")
-    for key in ("model_sweeps", "model_batch", "actor_replay", "actor_states", "late_episode"):
+    for key in ("model_sweeps", "model_batch", "actor_replay", "actor_states", "late_ridge_episode"):
         with pytest.raises(ValueError, match=key):
             with_overrides(config, {key: "-1"})
 

@@ -170,8 +170,8 @@ def test_corrupt_agent_files_are_refused(tmp_path, pendulum_run):
 
 def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     """SIGKILL `emrl train` mid-run, resume it: progress and agent match a run never killed
-    (V's ridge and the actor's memory changed after episode 2, `late_episode`, so that the
-    resumed run crosses it or reads it back)."""
+    (V's ridge changed after episode 2, `late_ridge`, so that the resumed run crosses it or
+    reads it back)."""
     import os
     import signal
     import subprocess
@@ -180,8 +180,8 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
 
     def command(out, *extra):
         return [sys.executable, "-m", "emrl.cli", "train", "pendulum", "swingup", "--episodes",
-                "4", "--seed", "2", "--no-media", "--set", "late_episode=2", "--set",
-                "late_actor_memory=0.9", "--out", str(out), *extra]
+                "4", "--seed", "2", "--no-media", "--set", "late_ridge_episode=2", "--out",
+                str(out), *extra]
 
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     subprocess.run(command(whole), check=True, capture_output=True)

@@ -107,8 +107,8 @@ def predict(net: NGnet, inputs: np.ndarray) -> np.ndarray:
 
 
 def lower_ridge(net: NGnet, config: AgentConfig, episodes: int) -> None:
-    """critic_net's ridge becomes `late_ridge` once `late_episode` episodes are past."""
-    if (config.late_ridge and episodes > config.late_episode
+    """critic_net's ridge becomes `late_ridge` once `late_ridge_episode` episodes are past."""
+    if (config.late_ridge and episodes > config.late_ridge_episode
             and net.config.ridge != config.late_ridge):
         net.set_ridge(config.late_ridge)
 
