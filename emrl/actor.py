@@ -10,8 +10,7 @@ from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
 from emrl.ngnet.model import heaviest
 
-MODE_CANDIDATES = 6  # "mode", "critic": the units of largest N_i(x) whose outputs compete
-MODE_MIXTURE = 16  # "mode": those whose mixture P(u|x) judges them (the rest is negligible)
+CANDIDATES = 6  # "critic": the units of largest N_i(x) whose outputs compete
 
 
 class _NGnetActor:
@@ -35,19 +34,15 @@ class _NGnetActor:
 
     def deterministic(self, states: np.ndarray) -> np.ndarray:
         """Omega(x) from the actor alone, within the torque limit, (T,): the expected output
-        E[u | x] (III-D 1-3), or with `deterministic` "mode" the most probable of the
-        MODE_CANDIDATES heaviest units' outputs ("critic" is the agent's: it needs Q)."""
+        E[u | x] (III-D 1-3) ("critic" is the agent's: it needs Q)."""
         limit = self.torque_limit
-        if self.config.deterministic == "mode":
-            return self.net.mode(self._inputs(states), MODE_CANDIDATES, MODE_MIXTURE,
-                                 -limit, limit)[:, 0]
         return np.clip(self.net.predict(self._inputs(states))[:, 0], -limit, limit)
 
     def candidates(self, states: np.ndarray) -> np.ndarray:
-        """The outputs of the MODE_CANDIDATES units of largest N_i(x), within the torque
-        limit, heaviest first; (T, K)."""
+        """The outputs of the CANDIDATES units of largest N_i(x), within the torque limit,
+        heaviest first; (T, K)."""
         weights, outputs = self.net.components(self._inputs(states))
-        units = heaviest(weights, MODE_CANDIDATES)
+        units = heaviest(weights, CANDIDATES)
         return np.clip(np.take_along_axis(outputs[:, :, 0], units, axis=1),
                        -self.torque_limit, self.torque_limit)
 

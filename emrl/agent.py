@@ -54,7 +54,7 @@ class Agent:
 
     def omega(self, states: np.ndarray) -> np.ndarray:
         """The deterministic actor Omega(x) for a batch of states, (T,): the actor's own, or
-        with `deterministic` "critic" the one of its MODE_CANDIDATES heaviest units' outputs
+        with `deterministic` "critic" the one of its CANDIDATES heaviest units' outputs
         of highest Q."""
         if self.config.deterministic != "critic":
             return self.actor.deterministic(states)

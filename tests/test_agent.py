@@ -8,7 +8,7 @@ import pytest
 import suite
 from emrl import agent as agent_module
 from emrl import run
-from emrl.actor import MODE_CANDIDATES, MODE_MIXTURE, GradientActor, SoftmaxActor
+from emrl.actor import GradientActor, SoftmaxActor
 from emrl.critics import action_gradient, make_critic
 from emrl.critics.common import lambda_returns
 from emrl.features import StateFeatures
@@ -612,25 +612,24 @@ def test_an_actor_state_counted_twice_fits_as_that_state_given_twice(actor_class
     assert np.abs(once.deterministic(states) - actors[0].deterministic(states)).max() > 1e-3
 
 
-def test_the_mode_actor_is_the_most_probable_unit_output_within_the_limit():
-    """With deterministic=mode the soft-max actor's Omega(x) is NGnet.mode of its inputs
-    within the torque limit: at the centre of a wide unit predicting -4 and a narrow one
-    predicting +4.8 it is +4.8, where the mean lies between; the gradient actor refuses it."""
+def test_the_critic_omega_is_the_candidate_of_highest_q():
+    """With deterministic=critic, Omega(x) is the output, among the actor's CANDIDATES
+    heaviest units', of highest Q(x, u): at the centre of a wide unit predicting -4 and a
+    narrow one predicting +4.8, the critic's peak decides between them, where the mean lies
+    between; the gradient actor refuses it."""
     config = dataclasses.replace(plain(preset("pendulum", "swingup")), actor_grid=0,
-                                 deterministic="mode")
-    actor = SoftmaxActor(config, 5.0)
-    actor.net.remove_units(np.zeros(1, bool))
-    x = actor.features(np.zeros(2))[0]
-    actor.net.add_unit(x, [-4.0], width=0.3)
-    actor.net.add_unit(x, [4.8], width=0.2)
-    states = np.random.default_rng(0).uniform([-0.3, -1.0], [0.3, 1.0], (50, 2))
-    omega = actor.deterministic(states)
-    expected = actor.net.mode(actor.features(states), MODE_CANDIDATES, MODE_MIXTURE, -5.0, 5.0)
-    np.testing.assert_array_equal(omega, expected[:, 0])
-    assert np.all(np.abs(omega) <= 5.0)
-    assert actor.deterministic(np.zeros((1, 2)))[0] == pytest.approx(4.8)
-    mean = SoftmaxActor(dataclasses.replace(config, deterministic="mean"), 5.0)
-    mean.net = actor.net
-    assert -4.0 < mean.deterministic(np.zeros((1, 2)))[0] < 4.0
+                                 deterministic="critic")
+    agent = agent_module.Agent(config, 5.0)
+    net = agent.actor.net
+    net.remove_units(np.zeros(1, bool))
+    x = agent.actor.features(np.zeros(2))[0]
+    net.add_unit(x, [-4.0], width=0.3)
+    net.add_unit(x, [4.8], width=0.2)
+    agent.critic = SineCritic()  # Q peaks at u = 3 sin q
+    states = np.array([[1.2, 0.0], [-1.2, 0.0], [0.1, 0.0]])
+    np.testing.assert_array_equal(agent.omega(states), [4.8, -4.0, -4.0])
+    candidates = agent.actor.candidates(states)
+    assert candidates.shape == (3, 2) and set(candidates[0]) == {-4.0, 4.8}
+    assert -4.0 < agent.actor.deterministic(states[:1])[0] < 4.8  # the mean
     with pytest.raises(ValueError, match="deterministic other than mean is for the soft-max actor"):
-        dataclasses.replace(preset("pendulum", "swingup", "previous"), deterministic="mode")
+        dataclasses.replace(preset("pendulum", "swingup", "previous"), deterministic="critic")

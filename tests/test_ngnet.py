@@ -518,21 +518,3 @@ def test_load_state_dict_puts_a_state_in_place_and_refuses_other_dimensions():
     with pytest.raises(ValueError, match=r"dimensions \(2, 1\) for an NGnet of \(3, 1\)"):
         NGnet(3, 1).load_state_dict(net.state_dict())
 
-
-def test_mode_is_the_most_probable_unit_output_and_is_clipped_first():
-    """Two overlapping units predicting -3 and +2, the first twice as wide in x: at x = 0 the
-    mean lies between them, the mode is the output of larger density P(y | x); clipping an
-    output first moves its candidate (and its density) to the bound."""
-    net = NGnet(1, 1)
-    net.add_unit([0.0], [-3.0], width=2.0, variance=0.25)
-    net.add_unit([0.0], [2.0], width=1.0, variance=0.25)
-    x = np.array([[0.0]])
-    weights = np.exp(net.log_unit_weights(x))[0]
-    assert weights[1] > weights[0]  # the narrower unit is denser at its centre
-    assert -3.0 < net.predict(x)[0, 0] < 2.0
-    assert net.mode(x, candidates=2, mixture=2)[0, 0] == pytest.approx(2.0)
-    densities = [np.exp(net.log_conditional(x, [[y]]))[0] for y in (-3.0, 2.0)]
-    assert densities[1] > densities[0]
-    assert net.mode(x, candidates=1, mixture=2)[0, 0] == pytest.approx(2.0)  # the heaviest unit's
-    assert net.mode(x, candidates=2, mixture=2, low=-1.0, high=1.0)[0, 0] == pytest.approx(1.0)
-    assert net.mode(x, candidates=5, mixture=9).shape == (1, 1)  # more candidates than units: all

@@ -300,24 +300,6 @@ class NGnet(OnlineEM, BatchEM):
         xt = self._augment(self._check_x(x))
         return self._unit_weights(xt), self._unit_outputs(xt)
 
-    def mode(self, x, candidates: int, mixture: int, low: float = -np.inf,
-             high: float = np.inf) -> np.ndarray:
-        """The most probable output among the outputs W~_i x~ of the `candidates` units of
-        largest N_i(x), each clipped to [low, high] first, under the mixture P(y | x) of the
-        `mixture` units of largest N_i(x) (the others' share is negligible); (T, D)."""
-        weights, outputs = self.components(x)
-        units = heaviest(weights, max(mixture, candidates))  # (T, R)
-        weights = np.take_along_axis(weights, units, axis=1)
-        outputs = np.take_along_axis(outputs, units[:, :, None], axis=1)  # (T, R, D)
-        points = np.take_along_axis(outputs, heaviest(weights, candidates)[:, :, None], axis=1)
-        points = np.clip(points, low, high)
-        # sum_i N_i(x) Normal(y; W~_i x~, sigma_i^2 I) at each point, (T, K)
-        variance = self._variance[units][:, None, :]
-        residual = ((points[:, :, None, :] - outputs[:, None, :, :]) ** 2).sum(axis=3)
-        density = (weights[:, None, :] * np.exp(-0.5 * residual / variance)
-                   * variance ** (-0.5 * self.output_dim)).sum(axis=2)
-        return points[np.arange(points.shape[0]), density.argmax(axis=1)]
-
     def log_conditional(self, x, y) -> np.ndarray:
         """log P(y | x, theta) for a batch -> (T,)."""
         self._require_units()
