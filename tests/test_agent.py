@@ -370,7 +370,6 @@ def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and
         dataclasses.replace(preset("acrobot", "balance"), late_ridge=1e-3)
 
 
-
 class _RandomActor:
     """Uniform random torques, held: what run_episode needs of an agent."""
 
@@ -447,7 +446,8 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     np.testing.assert_allclose(weights.sum(), 100.0)  # normalised per state
     with pytest.raises(ValueError, match="actor_replay needs actor_fit=quadrature"):
         dataclasses.replace(config, actor_fit="importance")
-    for key in ("model_sweeps", "model_batch", "actor_replay", "actor_states", "late_ridge_episode"):
+    for key in ("model_sweeps", "model_batch", "actor_replay", "actor_states",
+                "late_ridge_episode"):
         with pytest.raises(ValueError, match=key):
             with_overrides(config, {key: "-1"})
 
