@@ -56,15 +56,7 @@ class _NGnetActor:
         actor, what its critic would give one."""
         cfg = self.config
         grid = quadrature_grid(self.torque_limit, cfg.quadrature_points)
-        return grid, softmax_policy(q_grid(critic, states, grid), self.temperature(critic))
-
-    def temperature(self, critic: Critic) -> float:
-        """T of the target (14): `late_temperature` once the critic (an NGnet kind, which
-        counts its episodes) has replayed more than `late_ridge_episode`, else `temperature`."""
-        cfg = self.config
-        if cfg.late_temperature and critic.episodes > cfg.late_ridge_episode:
-            return cfg.late_temperature
-        return cfg.temperature
+        return grid, softmax_policy(q_grid(critic, states, grid), cfg.temperature)
 
 
 class SoftmaxActor(_NGnetActor):
@@ -97,8 +89,7 @@ class SoftmaxActor(_NGnetActor):
         cfg = self.config
         inputs = self._inputs(states)
         if cfg.actor_fit == "importance":
-            log_w = (critic.q(states, actions) / self.temperature(critic)  # (20b)
-                     - behaviour_log_density)
+            log_w = critic.q(states, actions) / cfg.temperature - behaviour_log_density  # (20b)
             log_w = np.minimum(log_w - log_w.mean(), cfg.max_log_weight)
             weights = np.exp(log_w - log_w.max())
             weights *= weights.size / weights.sum()

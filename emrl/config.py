@@ -116,10 +116,8 @@ class AgentConfig:
     """with fall_angle: a fall is followed by a fresh start until the episode's time limit"""
     late_ridge: float
     """> 0: critic_net's ridge becomes this after late_ridge_episode episodes"""
-    late_temperature: float
-    """> 0: the soft-max actor's target takes this T after late_ridge_episode episodes"""
     late_ridge_episode: int
-    """learning episodes before late_ridge and late_temperature apply"""
+    """learning episodes before late_ridge applies"""
     value_gradient_near: float
     """value_gradient: its DHP states are the buffer's within this scaled norm of the upright"""
     produce_distance: float
@@ -158,8 +156,6 @@ class AgentConfig:
              "is its mean)"),
             (not (self.late_ridge and self.critic == "value_gradient"),
              "late_ridge is for the NGnet critics"),
-            (not (self.late_temperature and self.critic == "value_gradient"),
-             "late_temperature is for the NGnet critics (they count the episodes)"),
             (not (self.actor_replay and self.actor == "softmax"
                   and self.actor_fit == "importance"),
              "actor_replay needs actor_fit=quadrature (the buffer keeps no behaviour densities)"),
@@ -183,7 +179,6 @@ class AgentConfig:
             "actor_memory": 0 <= self.actor_memory < 1, "actor_anchor": self.actor_anchor >= 0,
             "model_action_width": self.model_action_width >= 0,
             "fall_angle": self.fall_angle >= 0, "late_ridge": self.late_ridge >= 0,
-            "late_temperature": self.late_temperature >= 0,
             "delete_count": self.delete_count >= 0, "discount_a": 0 < self.discount_a < 1,
             "state_scale": len(self.state_scale) > 0 and all(s > 0 for s in self.state_scale),
         })

@@ -65,7 +65,6 @@ TABLE = {
     "fall_angle": (0.0, 0.0, 0.0, 0.5, 0.5, 0.0),
     "restarts": (False, False, False, True, True, False),
     "late_ridge": (1e-3, 0.0, 0.0, 0.0, 0.0, 0.0),
-    "late_temperature": (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
     "late_ridge_episode": (15, 15, 15, 15, 15, 15),
     "value_gradient_near": (0.1, 0.1, 0.1, 0.2, 0.1, 0.1),
     "produce_distance": (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),

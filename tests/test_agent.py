@@ -9,7 +9,7 @@ import suite
 from emrl import agent as agent_module
 from emrl import run
 from emrl.actor import GradientActor, SoftmaxActor
-from emrl.critics import action_gradient, make_critic, q_grid, quadrature_grid, softmax_policy
+from emrl.critics import action_gradient, make_critic
 from emrl.critics.common import lambda_returns
 from emrl.features import StateFeatures
 from emrl.ngnet import NGnet
@@ -368,34 +368,6 @@ def test_late_ridge_sets_the_critics_ridge_from_the_replay_after_its_episode_and
     assert critic.q_net.config.ridge == 1e-3  # the Q form's critic_net
     with pytest.raises(ValueError, match="late_ridge is for the NGnet critics"):
         dataclasses.replace(preset("acrobot", "balance"), late_ridge=1e-3)
-
-
-def test_late_temperature_sharpens_the_actors_target_once_the_critic_has_replayed_enough():
-    """After late_ridge_episode replays the soft-max target is exp(Q / late_temperature)
-    normalised, before it exp(Q / temperature); 0 keeps temperature throughout."""
-    config = with_overrides(preset("pendulum", "swingup"),
-                            {"late_temperature": "0.05", "late_ridge_episode": "1"})
-    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(4)})
-    rng = np.random.default_rng(4)
-    agent = agent_module.Agent(config, env.physics.torque_limit())
-    states = np.array([[0.3, 0.0], [-2.0, 1.0]])
-    grid = quadrature_grid(agent.torque_limit, config.quadrature_points)
-    targets = []
-    for _ in range(2):
-        agent.critic.replay([run.run_episode(env, _RandomActor(config, rng), rng).arrays()],
-                            agent.omega, rng)
-        q = q_grid(agent.critic, states, grid)
-        targets.append((agent.actor.target_policy(states, agent.critic)[1], q))
-    (first, q1), (second, q2) = targets
-    np.testing.assert_allclose(first, softmax_policy(q1, config.temperature))
-    np.testing.assert_allclose(second, softmax_policy(q2, 0.05))
-    assert not np.allclose(softmax_policy(q2, 0.05), softmax_policy(q2, config.temperature))
-    unchanged = with_overrides(config, {"late_temperature": "0"})
-    assert agent_module.Agent(unchanged, 5.0).actor.temperature(agent.critic) == config.temperature
-    with pytest.raises(ValueError, match="late_temperature is for the NGnet critics"):
-        dataclasses.replace(preset("acrobot", "balance"), late_temperature=0.1)
-    with pytest.raises(ValueError, match="late_temperature"):
-        with_overrides(config, {"late_temperature": "-1"})
 
 
 class _RandomActor:

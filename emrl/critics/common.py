@@ -74,7 +74,7 @@ class NGnetCritic:
         self.config = config
         self.inputs = NetInputs(config, torque_limit)
         self.buffer = TransitionBuffer(len(config.state_scale), config.buffer_size)
-        self.episodes = 0  # episodes replayed so far (`late_ridge`, `late_temperature`)
+        self.episodes = 0  # episodes replayed so far (`late_ridge`)
 
     def nets(self) -> dict[str, NGnet]:
         """The critic's nets by name, critic_net's first."""
