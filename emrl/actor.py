@@ -46,10 +46,6 @@ class _NGnetActor:
         return np.clip(np.take_along_axis(outputs[:, :, 0], units, axis=1),
                        -self.torque_limit, self.torque_limit)
 
-    def log_density(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """log pi(u|x) of the actor's NGnet (unclipped) for states (T, S), actions (T,)."""
-        return self.net.log_conditional(self._inputs(states), np.reshape(actions, (-1, 1)))
-
     def nets(self) -> dict[str, NGnet]:
         """The actor's network by name, for saving."""
         return {"actor": self.net}

@@ -53,21 +53,16 @@ class Agent:
         return self.actor.act(state, rng)
 
     def omega(self, states: np.ndarray) -> np.ndarray:
-        """The deterministic actor Omega(x) for a batch of states, (T,): the actor's own
-        ("mean"), or the one of its CANDIDATES heaviest units' outputs of highest Q(x, u)
-        ("critic") or of highest Q(x, u) + T log pi(u|x) ("critic_density": the critic's
-        soft-max (14) weighed by the actor's own density, which passes over a light unit's
-        output unless Q clearly prefers it)."""
-        if self.config.deterministic == "mean":
+        """The deterministic actor Omega(x) for a batch of states, (T,): the actor's own, or
+        with `deterministic` "critic" the one of its CANDIDATES heaviest units' outputs
+        of highest Q."""
+        if self.config.deterministic != "critic":
             return self.actor.deterministic(states)
         states = np.atleast_2d(states)
         candidates = self.actor.candidates(states)  # (T, K)
-        tiled, flat = np.repeat(states, candidates.shape[1], axis=0), candidates.reshape(-1)
-        score = self.critic.q(tiled, flat)
-        if self.config.deterministic == "critic_density":
-            score = score + self.config.temperature * self.actor.log_density(tiled, flat)
-        score = score.reshape(candidates.shape)
-        return candidates[np.arange(candidates.shape[0]), score.argmax(axis=1)]
+        q = self.critic.q(np.repeat(states, candidates.shape[1], axis=0),
+                          candidates.reshape(-1)).reshape(candidates.shape)
+        return candidates[np.arange(candidates.shape[0]), q.argmax(axis=1)]
 
     def deterministic_policy(self, states: np.ndarray) -> np.ndarray:
         """Omega(x) as the evaluation takes a policy, (T, 1)."""
