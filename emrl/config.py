@@ -15,7 +15,7 @@ ACTORS = ("softmax", "gradient")
 CRITICS = ("q", "v_advantage", "v_model", "value_gradient")
 ACTOR_FITS = ("importance", "quadrature")
 ACTOR_UPDATES = ("online", "batch")
-DETERMINISTIC = ("mean", "critic", "critic_density")
+DETERMINISTIC = ("mean", "critic")
 TRAIN_INITS = ("default", "upright", "bottom", "uniform", "mixed")
 NETS = ("critic_net", "model_net", "actor_net")
 
@@ -101,8 +101,7 @@ class AgentConfig:
     actor_grid: int
     """> 0: the actor starts as this many units per state dimension; 0: one unit"""
     deterministic: str
-    """Omega(x): "mean", E[u|x]; of the top units' outputs, "critic" best Q, "critic_density"
-    best Q + T log pi_K(u|x)"""
+    """Omega(x): "mean", E[u|x]; "critic": the output of best Q among the top units'"""
     gradient_step: float
     """previous method: the actor's target is u + gradient_step dQ/du"""
     gradient_noise: float
