@@ -628,8 +628,52 @@ def test_the_critic_omega_is_the_candidate_of_highest_q():
     agent.critic = SineCritic()  # Q peaks at u = 3 sin q
     states = np.array([[1.2, 0.0], [-1.2, 0.0], [0.1, 0.0]])
     np.testing.assert_array_equal(agent.omega(states), [4.8, -4.0, -4.0])
-    candidates = agent.actor.candidates(states)
+    candidates, _ = agent.actor.candidates(states)
     assert candidates.shape == (3, 2) and set(candidates[0]) == {-4.0, 4.8}
     assert -4.0 < agent.actor.deterministic(states[:1])[0] < 4.8  # the mean
     with pytest.raises(ValueError, match="deterministic other than mean is for the soft-max actor"):
         dataclasses.replace(preset("pendulum", "swingup", "previous"), deterministic="critic")
+
+
+class _PreferringCritic:
+    """A stand-in critic whose Q(x, u) is `bonus` at u = `preferred` and 0 elsewhere."""
+
+    def __init__(self, preferred: float, bonus: float):
+        self.preferred, self.bonus = preferred, bonus
+
+    def q(self, states, actions):
+        return np.where(np.reshape(actions, -1) == self.preferred, self.bonus, 0.0)
+
+
+def test_the_late_density_omega_passes_over_a_light_unit_unless_q_clearly_prefers_it():
+    """With deterministic=critic_late_density, once the critic has replayed more than
+    late_ridge_episode episodes, Omega(x) is the candidate of highest Q + T log pi_K(u|x): of
+    two units at one centre, a Q that prefers the lighter unit's output by half of T times
+    their log-density gap leaves Omega at the heavier unit's output, and one that prefers it
+    by twice that moves it. Before then, and with deterministic=critic, Q alone decides. With
+    two candidates, pi_K is the actor's whole density."""
+    config = dataclasses.replace(plain(preset("pendulum", "swingup")), actor_grid=0,
+                                 deterministic="critic_late_density")
+    agent = agent_module.Agent(config, 5.0)
+    net = agent.actor.net
+    net.remove_units(np.zeros(1, bool))
+    x = agent.actor.features(np.zeros(2))[0]
+    net.add_unit(x, [-4.0], width=0.3)
+    net.add_unit(x, [4.8], width=0.2)
+    states = np.zeros((1, 2))
+    (heavy, light), log_density = (values[0] for values in agent.actor.candidates(states))
+    np.testing.assert_allclose(log_density, net.log_conditional(
+        agent.actor.features(np.zeros((2, 2))), [[heavy], [light]]), rtol=1e-12)
+    gap = log_density[0] - log_density[1]
+    assert gap > 0.5  # the heavier unit's output is the likelier
+    for margin, late_choice in ((0.5, heavy), (2.0, light)):
+        agent.critic = _PreferringCritic(light, margin * config.temperature * gap)
+        for episodes, kind, chosen in ((config.late_ridge_episode, config.deterministic, light),
+                                       (config.late_ridge_episode + 1, config.deterministic,
+                                        late_choice),
+                                       (config.late_ridge_episode + 1, "critic", light)):
+            agent.critic.episodes = episodes
+            agent.config = dataclasses.replace(config, deterministic=kind)
+            assert agent.omega(states)[0] == chosen
+    with pytest.raises(ValueError, match="critic_late_density is for the NGnet critics"):
+        dataclasses.replace(preset("acrobot", "balance"), deterministic="critic_late_density")
