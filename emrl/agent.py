@@ -55,9 +55,9 @@ class Agent:
     def omega(self, states: np.ndarray) -> np.ndarray:
         """The deterministic actor Omega(x) for a batch of states, (T,): the actor's own
         ("mean"), or of its CANDIDATES heaviest units' outputs the one of highest Q(x, u)
-        ("critic"); "critic_late_density" scores them by Q(x, u) + T log pi_K(u|x), pi_K
-        those units' mixture, once the critic has replayed more than `late_ridge_episode`
-        episodes, so that late on a light unit's output wins only where Q clearly prefers it."""
+        ("critic"); with `late_density`, once the critic has replayed more than
+        `late_ridge_episode` episodes, of highest Q(x, u) + T log pi_K(u|x), pi_K those
+        units' mixture, so that a light unit's output wins only where Q clearly prefers it."""
         cfg = self.config
         if cfg.deterministic == "mean":
             return self.actor.deterministic(states)
@@ -65,8 +65,7 @@ class Agent:
         candidates, log_density = self.actor.candidates(states)  # (T, K) both
         score = self.critic.q(np.repeat(states, candidates.shape[1], axis=0),
                               candidates.reshape(-1)).reshape(candidates.shape)
-        if (cfg.deterministic == "critic_late_density"
-                and self.critic.episodes > cfg.late_ridge_episode):
+        if cfg.late_density and self.critic.episodes > cfg.late_ridge_episode:
             score += cfg.temperature * log_density
         return candidates[np.arange(candidates.shape[0]), score.argmax(axis=1)]
 

@@ -15,7 +15,7 @@ ACTORS = ("softmax", "gradient")
 CRITICS = ("q", "v_advantage", "v_model", "value_gradient")
 ACTOR_FITS = ("importance", "quadrature")
 ACTOR_UPDATES = ("online", "batch")
-DETERMINISTIC = ("mean", "critic", "critic_late_density")
+DETERMINISTIC = ("mean", "critic")
 TRAIN_INITS = ("default", "upright", "bottom", "uniform", "mixed")
 NETS = ("critic_net", "model_net", "actor_net")
 
@@ -101,8 +101,9 @@ class AgentConfig:
     actor_grid: int
     """> 0: the actor starts as this many units per state dimension; 0: one unit"""
     deterministic: str
-    """Omega(x): "mean", E[u|x]; of the top units' outputs, "critic" best Q,
-    "critic_late_density" best Q + T log pi_K(u|x) after late_ridge_episode episodes"""
+    """Omega(x): "mean", E[u|x]; "critic": the output of best Q among the top units'"""
+    late_density: bool
+    """with deterministic=critic: best Q + T log pi_K(u|x) after late_ridge_episode episodes"""
     gradient_step: float
     """previous method: the actor's target is u + gradient_step dQ/du"""
     gradient_noise: float
@@ -155,8 +156,8 @@ class AgentConfig:
             (self.deterministic == "mean" or self.actor == "softmax",
              "deterministic other than mean is for the soft-max actor (the gradient actor's "
              "is its mean)"),
-            (self.deterministic != "critic_late_density" or self.critic != "value_gradient",
-             "deterministic critic_late_density is for the NGnet critics (they count episodes)"),
+            (not (self.late_density and self.critic == "value_gradient"),
+             "late_density is for the NGnet critics (they count episodes)"),
             (not (self.late_ridge and self.critic == "value_gradient"),
              "late_ridge is for the NGnet critics"),
             (not (self.actor_replay and self.actor == "softmax"

@@ -618,7 +618,7 @@ def test_the_critic_omega_is_the_candidate_of_highest_q():
     narrow one predicting +4.8, the critic's peak decides between them, where the mean lies
     between; the gradient actor refuses it."""
     config = dataclasses.replace(plain(preset("pendulum", "swingup")), actor_grid=0,
-                                 deterministic="critic")
+                                 deterministic="critic", late_density=False)
     agent = agent_module.Agent(config, 5.0)
     net = agent.actor.net
     net.remove_units(np.zeros(1, bool))
@@ -646,14 +646,14 @@ class _PreferringCritic:
 
 
 def test_the_late_density_omega_passes_over_a_light_unit_unless_q_clearly_prefers_it():
-    """With deterministic=critic_late_density, once the critic has replayed more than
+    """With late_density (and deterministic=critic), once the critic has replayed more than
     late_ridge_episode episodes, Omega(x) is the candidate of highest Q + T log pi_K(u|x): of
     two units at one centre, a Q that prefers the lighter unit's output by half of T times
     their log-density gap leaves Omega at the heavier unit's output, and one that prefers it
     by twice that moves it. Before then, and with deterministic=critic, Q alone decides. With
     two candidates, pi_K is the actor's whole density."""
     config = dataclasses.replace(plain(preset("pendulum", "swingup")), actor_grid=0,
-                                 deterministic="critic_late_density")
+                                 deterministic="critic", late_density=True)
     agent = agent_module.Agent(config, 5.0)
     net = agent.actor.net
     net.remove_units(np.zeros(1, bool))
@@ -668,12 +668,11 @@ def test_the_late_density_omega_passes_over_a_light_unit_unless_q_clearly_prefer
     assert gap > 0.5  # the heavier unit's output is the likelier
     for margin, late_choice in ((0.5, heavy), (2.0, light)):
         agent.critic = _PreferringCritic(light, margin * config.temperature * gap)
-        for episodes, kind, chosen in ((config.late_ridge_episode, config.deterministic, light),
-                                       (config.late_ridge_episode + 1, config.deterministic,
-                                        late_choice),
-                                       (config.late_ridge_episode + 1, "critic", light)):
+        for episodes, late, chosen in ((config.late_ridge_episode, True, light),
+                                       (config.late_ridge_episode + 1, True, late_choice),
+                                       (config.late_ridge_episode + 1, False, light)):
             agent.critic.episodes = episodes
-            agent.config = dataclasses.replace(config, deterministic=kind)
+            agent.config = dataclasses.replace(config, late_density=late)
             assert agent.omega(states)[0] == chosen
-    with pytest.raises(ValueError, match="critic_late_density is for the NGnet critics"):
-        dataclasses.replace(preset("acrobot", "balance"), deterministic="critic_late_density")
+    with pytest.raises(ValueError, match="late_density is for the NGnet critics"):
+        dataclasses.replace(preset("acrobot", "balance"), late_density=True)
