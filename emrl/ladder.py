@@ -37,7 +37,6 @@ RUNGS = {
                        "max_log_weight", "actor_net.min_variance")),
         ("actor grid", ("actor_grid",)),
         ("omega by the critic", ("deterministic",)),
-        ("late density", ("late_density",)),
     ),
     ("acrobot", "balance"): (
         ("forgetting", ("critic_net.max_discount", "model_net.max_discount",
