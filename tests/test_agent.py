@@ -612,19 +612,26 @@ def test_an_actor_state_counted_twice_fits_as_that_state_given_twice(actor_class
     assert np.abs(once.deterministic(states) - actors[0].deterministic(states)).max() > 1e-3
 
 
-def test_the_critic_omega_is_the_candidate_of_highest_q():
-    """With deterministic=critic, Omega(x) is the output, among the actor's CANDIDATES
-    heaviest units', of highest Q(x, u): at the centre of a wide unit predicting -4 and a
-    narrow one predicting +4.8, the critic's peak decides between them, where the mean lies
-    between; the gradient actor refuses it."""
+def _two_unit_agent(late_density: bool) -> agent_module.Agent:
+    """A deterministic=critic agent whose actor is two units at the origin's features: a wide
+    one predicting -4 and a narrow one predicting +4.8."""
     config = dataclasses.replace(plain(preset("pendulum", "swingup")), actor_grid=0,
-                                 deterministic="critic", late_density=False)
+                                 deterministic="critic", late_density=late_density)
     agent = agent_module.Agent(config, 5.0)
     net = agent.actor.net
     net.remove_units(np.zeros(1, bool))
     x = agent.actor.features(np.zeros(2))[0]
     net.add_unit(x, [-4.0], width=0.3)
     net.add_unit(x, [4.8], width=0.2)
+    return agent
+
+
+def test_the_critic_omega_is_the_candidate_of_highest_q():
+    """With deterministic=critic, Omega(x) is the output, among the actor's CANDIDATES
+    heaviest units', of highest Q(x, u): at the centre of a wide unit predicting -4 and a
+    narrow one predicting +4.8, the critic's peak decides between them, where the mean lies
+    between; the gradient actor refuses it."""
+    agent = _two_unit_agent(late_density=False)
     agent.critic = SineCritic()  # Q peaks at u = 3 sin q
     states = np.array([[1.2, 0.0], [-1.2, 0.0], [0.1, 0.0]])
     np.testing.assert_array_equal(agent.omega(states), [4.8, -4.0, -4.0])
@@ -652,14 +659,8 @@ def test_the_late_density_omega_passes_over_a_light_unit_unless_q_clearly_prefer
     their log-density gap leaves Omega at the heavier unit's output, and one that prefers it
     by twice that moves it. Before then, and with deterministic=critic, Q alone decides. With
     two candidates, pi_K is the actor's whole density."""
-    config = dataclasses.replace(plain(preset("pendulum", "swingup")), actor_grid=0,
-                                 deterministic="critic", late_density=True)
-    agent = agent_module.Agent(config, 5.0)
-    net = agent.actor.net
-    net.remove_units(np.zeros(1, bool))
-    x = agent.actor.features(np.zeros(2))[0]
-    net.add_unit(x, [-4.0], width=0.3)
-    net.add_unit(x, [4.8], width=0.2)
+    agent = _two_unit_agent(late_density=True)
+    config, net = agent.config, agent.actor.net
     states = np.zeros((1, 2))
     (heavy, light), log_density = (values[0] for values in agent.actor.candidates(states))
     np.testing.assert_allclose(log_density, net.log_conditional(
