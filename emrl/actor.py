@@ -38,14 +38,18 @@ class _NGnetActor:
         limit = self.torque_limit
         return np.clip(self.net.predict(self._inputs(states))[:, 0], -limit, limit)
 
-    def candidates(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def candidates(self, states: np.ndarray,
+                   density: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
         """The outputs u_k of the CANDIDATES units of largest N_i(x), within the torque
-        limit, heaviest first, and the log density at each of those units' mixture,
-        log sum_i N_i(x) Normal(u_k; W~_i x~, sigma_i^2), i over the candidates; (T, K) both."""
+        limit, heaviest first, (T, K); with `density`, also the log density at each of those
+        units' mixture, log sum_i N_i(x) Normal(u_k; W~_i x~, sigma_i^2), i over the
+        candidates, (T, K) (else None)."""
         weights, outputs = self.net.components(self._inputs(states))
         units = heaviest(weights, CANDIDATES)
         means = np.take_along_axis(outputs[:, :, 0], units, axis=1)
         chosen = np.clip(means, -self.torque_limit, self.torque_limit)
+        if not density:
+            return chosen, None
         variances = self.net.variances[units][:, None, :]  # (T, 1, K)
         with np.errstate(divide="ignore"):  # a weight of 0 is a density of 0
             log_weights = np.log(np.take_along_axis(weights, units, axis=1))[:, None, :]

@@ -62,10 +62,11 @@ class Agent:
         if cfg.deterministic == "mean":
             return self.actor.deterministic(states)
         states = np.atleast_2d(states)
-        candidates, log_density = self.actor.candidates(states)  # (T, K) both
+        late = cfg.late_density and self.critic.episodes > cfg.late_ridge_episode
+        candidates, log_density = self.actor.candidates(states, density=late)  # (T, K)
         score = self.critic.q(np.repeat(states, candidates.shape[1], axis=0),
                               candidates.reshape(-1)).reshape(candidates.shape)
-        if cfg.late_density and self.critic.episodes > cfg.late_ridge_episode:
+        if late:
             score += cfg.temperature * log_density
         return candidates[np.arange(candidates.shape[0]), score.argmax(axis=1)]
 

@@ -635,8 +635,9 @@ def test_the_critic_omega_is_the_candidate_of_highest_q():
     agent.critic = SineCritic()  # Q peaks at u = 3 sin q
     states = np.array([[1.2, 0.0], [-1.2, 0.0], [0.1, 0.0]])
     np.testing.assert_array_equal(agent.omega(states), [4.8, -4.0, -4.0])
-    candidates, _ = agent.actor.candidates(states)
+    candidates, log_density = agent.actor.candidates(states)
     assert candidates.shape == (3, 2) and set(candidates[0]) == {-4.0, 4.8}
+    assert log_density is None  # computed only when asked for
     assert -4.0 < agent.actor.deterministic(states[:1])[0] < 4.8  # the mean
     with pytest.raises(ValueError, match="deterministic other than mean is for the soft-max actor"):
         dataclasses.replace(preset("pendulum", "swingup", "previous"), deterministic="critic")
@@ -662,7 +663,8 @@ def test_the_late_density_omega_passes_over_a_light_unit_unless_q_clearly_prefer
     agent = _two_unit_agent(late_density=True)
     config, net = agent.config, agent.actor.net
     states = np.zeros((1, 2))
-    (heavy, light), log_density = (values[0] for values in agent.actor.candidates(states))
+    (heavy, light), log_density = (values[0] for values in agent.actor.candidates(
+        states, density=True))
     np.testing.assert_allclose(log_density, net.log_conditional(
         agent.actor.features(np.zeros((2, 2))), [[heavy], [light]]), rtol=1e-12)
     gap = log_density[0] - log_density[1]
