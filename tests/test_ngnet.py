@@ -144,6 +144,22 @@ def test_output_residuals_are_numpys_sum_over_outputs_to_the_bit(outputs):
     np.testing.assert_array_equal(net._log_output_residual(y, unit_outputs), expected)
 
 
+def test_log_domain_exp_is_numpys_exp_to_the_bit_in_every_range():
+    """numeric.exp, computed apart below FAST_LOW, gives np.exp's bits everywhere: normal,
+    subnormal and underflowing results, -inf, NaN, in C- and Fortran-ordered arrays."""
+    rng = np.random.default_rng(0)
+    values = np.concatenate([rng.uniform(-800.0, -690.0, 3000), rng.uniform(-50.0, 5.0, 3000),
+                             [numeric.FAST_LOW, numeric.EXP_ZERO, -745.13, -708.4, -np.inf,
+                              np.nan, 0.0, 700.0]])
+    rng.shuffle(values)
+    with np.errstate(under="ignore"):
+        for array in (values, values[:6000].reshape(60, 100), values[:6000].reshape(60, 100).T):
+            got = numeric.exp(array)
+            np.testing.assert_array_equal(got, np.exp(array))
+            assert got.shape == array.shape
+            assert not np.signbit(got).any()
+
+
 def test_parameters_are_always_those_of_the_sums_to_the_bit():
     """add_unit solves only the new unit, the mini-batch step only the units it reached: the
     parameters stay exactly what a solve of every unit from its sums gives."""
