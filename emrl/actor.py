@@ -7,7 +7,7 @@ import numpy as np
 from emrl.config import AgentConfig
 from emrl.critics import Critic, action_gradient, q_grid, quadrature_grid, softmax_policy
 from emrl.features import StateFeatures
-from emrl.ngnet import NGnet, numeric
+from emrl.ngnet import NGnet
 from emrl.ngnet.model import heaviest
 
 CANDIDATES = 6  # "critic": the units of largest N_i(x) whose outputs compete
@@ -38,25 +38,13 @@ class _NGnetActor:
         limit = self.torque_limit
         return np.clip(self.net.predict(self._inputs(states))[:, 0], -limit, limit)
 
-    def candidates(self, states: np.ndarray,
-                   density: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
-        """The outputs u_k of the CANDIDATES units of largest N_i(x), within the torque
-        limit, heaviest first, (T, K); with `density`, also the log density at each of those
-        units' mixture, log sum_i N_i(x) Normal(u_k; W~_i x~, sigma_i^2), i over the
-        candidates, (T, K) (else None)."""
+    def candidates(self, states: np.ndarray, count: int = CANDIDATES) -> np.ndarray:
+        """The outputs u_k of the `count` units of largest N_i(x), within the torque limit,
+        heaviest first, (T, K)."""
         weights, outputs = self.net.components(self._inputs(states))
-        units = heaviest(weights, CANDIDATES)
+        units = heaviest(weights, count)
         means = np.take_along_axis(outputs[:, :, 0], units, axis=1)
-        chosen = np.clip(means, -self.torque_limit, self.torque_limit)
-        if not density:
-            return chosen, None
-        variances = self.net.variances[units][:, None, :]  # (T, 1, K)
-        with np.errstate(divide="ignore"):  # a weight of 0 is a density of 0
-            log_weights = np.log(np.take_along_axis(weights, units, axis=1))[:, None, :]
-        residual = chosen[:, :, None] - means[:, None, :]
-        log_joint = log_weights - 0.5 * (residual * residual / variances
-                                         + np.log(2.0 * np.pi * variances))
-        return chosen, numeric.logsumexp(log_joint, axis=2)[:, :, 0]
+        return np.clip(means, -self.torque_limit, self.torque_limit)
 
     def nets(self) -> dict[str, NGnet]:
         """The actor's network by name, for saving."""

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from emrl.actor import make_actor
+from emrl.actor import CANDIDATES, make_actor
 from emrl.config import AgentConfig
 from emrl.critics import Critic, make_critic
 from emrl.critics.common import lambda_returns, load_nets, net_arrays
@@ -55,19 +55,19 @@ class Agent:
     def omega(self, states: np.ndarray) -> np.ndarray:
         """The deterministic actor Omega(x) for a batch of states, (T,): the actor's own
         ("mean"), or of its CANDIDATES heaviest units' outputs the one of highest Q(x, u)
-        ("critic"); with `late_density`, once the critic has replayed more than
-        `late_ridge_episode` episodes, of highest Q(x, u) + T log pi_K(u|x), pi_K those
-        units' mixture, so that a light unit's output wins only where Q clearly prefers it."""
+        ("critic"); with `late_candidates`, once the critic has replayed more than
+        `late_ridge_episode` episodes, of that many heaviest units' outputs: the light units'
+        outputs are the ones that can hold the pendulum still off the top (record 50)."""
         cfg = self.config
         if cfg.deterministic == "mean":
             return self.actor.deterministic(states)
         states = np.atleast_2d(states)
-        late = cfg.late_density and self.critic.episodes > cfg.late_ridge_episode
-        candidates, log_density = self.actor.candidates(states, density=late)  # (T, K)
+        count = CANDIDATES
+        if cfg.late_candidates and self.critic.episodes > cfg.late_ridge_episode:
+            count = cfg.late_candidates
+        candidates = self.actor.candidates(states, count)  # (T, K)
         score = self.critic.q(np.repeat(states, candidates.shape[1], axis=0),
                               candidates.reshape(-1)).reshape(candidates.shape)
-        if late:
-            score += cfg.temperature * log_density
         return candidates[np.arange(candidates.shape[0]), score.argmax(axis=1)]
 
     def deterministic_policy(self, states: np.ndarray) -> np.ndarray:

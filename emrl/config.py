@@ -102,8 +102,8 @@ class AgentConfig:
     """> 0: the actor starts as this many units per state dimension; 0: one unit"""
     deterministic: str
     """Omega(x): "mean", E[u|x]; "critic": the output of best Q among the top units'"""
-    late_density: bool
-    """with deterministic=critic: best Q + T log pi_K(u|x) after late_ridge_episode episodes"""
+    late_candidates: int
+    """with deterministic=critic, > 0: the units Omega compares after late_ridge_episode episodes"""
     gradient_step: float
     """previous method: the actor's target is u + gradient_step dQ/du"""
     gradient_noise: float
@@ -156,8 +156,8 @@ class AgentConfig:
             (self.deterministic == "mean" or self.actor == "softmax",
              "deterministic other than mean is for the soft-max actor (the gradient actor's "
              "is its mean)"),
-            (not (self.late_density and self.critic == "value_gradient"),
-             "late_density is for the NGnet critics (they count episodes)"),
+            (not (self.late_candidates and self.critic == "value_gradient"),
+             "late_candidates is for the NGnet critics (they count episodes)"),
             (not (self.late_ridge and self.critic == "value_gradient"),
              "late_ridge is for the NGnet critics"),
             (not (self.actor_replay and self.actor == "softmax"
@@ -170,7 +170,8 @@ class AgentConfig:
         counts = ("hold", "quadrature_points", "actor_iterations", "replay_batch",
                   "buffer_size", "model_batch", "max_units")
         sizes = ("replay_sweeps", "value_replay", "model_sweeps", "model_samples",
-                 "actor_replay", "actor_states", "actor_grid", "late_ridge_episode")
+                 "actor_replay", "actor_states", "actor_grid", "late_candidates",
+                 "late_ridge_episode")
         positive = ("temperature", "max_log_weight", "initial_exploration", "gradient_step",
                     "gradient_noise", "value_gradient_near", "produce_distance")
         checks = {name: isinstance(getattr(self, name), int) and getattr(self, name) >= 1

@@ -44,7 +44,7 @@ MAP_AXES = {
                 (1, -1.2, 1.2, "elbow angle q2 (rad), velocities 0")),
 }
 LOCK_FILE = ".lock"  # held by the run that owns the folder (`folder_lock`)
-AGENT_FORMAT_VERSION = 4  # 4: late_density in the config
+AGENT_FORMAT_VERSION = 5  # 5: late_candidates in the config
 AGENT_KIND = "emrl.agent"
 
 

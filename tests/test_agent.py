@@ -612,11 +612,11 @@ def test_an_actor_state_counted_twice_fits_as_that_state_given_twice(actor_class
     assert np.abs(once.deterministic(states) - actors[0].deterministic(states)).max() > 1e-3
 
 
-def _two_unit_agent(late_density: bool) -> agent_module.Agent:
+def _two_unit_agent(late_candidates: int) -> agent_module.Agent:
     """A deterministic=critic agent whose actor is two units at the origin's features: a wide
     one predicting -4 and a narrow one predicting +4.8."""
     config = dataclasses.replace(plain(preset("pendulum", "swingup")), actor_grid=0,
-                                 deterministic="critic", late_density=late_density)
+                                 deterministic="critic", late_candidates=late_candidates)
     agent = agent_module.Agent(config, 5.0)
     net = agent.actor.net
     net.remove_units(np.zeros(1, bool))
@@ -631,51 +631,43 @@ def test_the_critic_omega_is_the_candidate_of_highest_q():
     heaviest units', of highest Q(x, u): at the centre of a wide unit predicting -4 and a
     narrow one predicting +4.8, the critic's peak decides between them, where the mean lies
     between; the gradient actor refuses it."""
-    agent = _two_unit_agent(late_density=False)
+    agent = _two_unit_agent(late_candidates=0)
     agent.critic = SineCritic()  # Q peaks at u = 3 sin q
     states = np.array([[1.2, 0.0], [-1.2, 0.0], [0.1, 0.0]])
     np.testing.assert_array_equal(agent.omega(states), [4.8, -4.0, -4.0])
-    candidates, log_density = agent.actor.candidates(states)
+    candidates = agent.actor.candidates(states)
     assert candidates.shape == (3, 2) and set(candidates[0]) == {-4.0, 4.8}
-    assert log_density is None  # computed only when asked for
     assert -4.0 < agent.actor.deterministic(states[:1])[0] < 4.8  # the mean
     with pytest.raises(ValueError, match="deterministic other than mean is for the soft-max actor"):
         dataclasses.replace(preset("pendulum", "swingup", "previous"), deterministic="critic")
 
 
 class _PreferringCritic:
-    """A stand-in critic whose Q(x, u) is `bonus` at u = `preferred` and 0 elsewhere."""
+    """A stand-in critic whose Q(x, u) is 1 at u = `preferred` and 0 elsewhere."""
 
-    def __init__(self, preferred: float, bonus: float):
-        self.preferred, self.bonus = preferred, bonus
+    def __init__(self, preferred: float, episodes: int):
+        self.preferred, self.episodes = preferred, episodes
 
     def q(self, states, actions):
-        return np.where(np.reshape(actions, -1) == self.preferred, self.bonus, 0.0)
+        return np.where(np.reshape(actions, -1) == self.preferred, 1.0, 0.0)
 
 
-def test_the_late_density_omega_passes_over_a_light_unit_unless_q_clearly_prefers_it():
-    """With late_density (and deterministic=critic), once the critic has replayed more than
-    late_ridge_episode episodes, Omega(x) is the candidate of highest Q + T log pi_K(u|x): of
-    two units at one centre, a Q that prefers the lighter unit's output by half of T times
-    their log-density gap leaves Omega at the heavier unit's output, and one that prefers it
-    by twice that moves it. Before then, and with deterministic=critic, Q alone decides. With
-    two candidates, pi_K is the actor's whole density."""
-    agent = _two_unit_agent(late_density=True)
-    config, net = agent.config, agent.actor.net
+def test_the_late_omega_compares_only_the_heaviest_units_once_late_candidates_apply():
+    """With late_candidates = 1, once the critic has replayed more than late_ridge_episode
+    episodes, Omega(x) is the heaviest unit's output however Q prefers the lighter one's;
+    before then, or with late_candidates = 0, Q decides among both; deterministic=mean
+    ignores it. It needs an NGnet critic."""
     states = np.zeros((1, 2))
-    (heavy, light), log_density = (values[0] for values in agent.actor.candidates(
-        states, density=True))
-    np.testing.assert_allclose(log_density, net.log_conditional(
-        agent.actor.features(np.zeros((2, 2))), [[heavy], [light]]), rtol=1e-12)
-    gap = log_density[0] - log_density[1]
-    assert gap > 0.5  # the heavier unit's output is the likelier
-    for margin, late_choice in ((0.5, heavy), (2.0, light)):
-        agent.critic = _PreferringCritic(light, margin * config.temperature * gap)
-        for episodes, late, chosen in ((config.late_ridge_episode, True, light),
-                                       (config.late_ridge_episode + 1, True, late_choice),
-                                       (config.late_ridge_episode + 1, False, light)):
-            agent.critic.episodes = episodes
-            agent.config = dataclasses.replace(config, late_density=late)
-            assert agent.omega(states)[0] == chosen
-    with pytest.raises(ValueError, match="late_density is for the NGnet critics"):
-        dataclasses.replace(preset("acrobot", "balance"), late_density=True)
+    for late_candidates in (0, 1):
+        agent = _two_unit_agent(late_candidates)
+        heavy, light = agent.actor.candidates(states)[0]
+        assert agent.actor.candidates(states, 1)[0].tolist() == [heavy]
+        for episodes in (agent.config.late_ridge_episode, agent.config.late_ridge_episode + 1):
+            agent.critic = _PreferringCritic(light, episodes)
+            late = late_candidates and episodes > agent.config.late_ridge_episode
+            assert agent.omega(states)[0] == (heavy if late else light)
+    agent.config = dataclasses.replace(agent.config, deterministic="mean")
+    np.testing.assert_array_equal(agent.omega(states), agent.actor.deterministic(states))
+    with pytest.raises(ValueError, match="late_candidates is for the NGnet critics"):
+        dataclasses.replace(preset("acrobot", "balance"), deterministic="critic",
+                            late_candidates=2)

@@ -37,7 +37,7 @@ PAPER_CHANGES = {"actor_grid": 0, "max_log_weight": float("inf"), "delete_count"
                  "actor_net.max_discount": 1.0}
 # Fields added since, at the value that every earlier config had in effect.
 ADDED = {"deterministic": "mean",  # the deterministic actor was the expected output
-         "late_density": False}  # Omega was never scored by the units' density
+         "late_candidates": 0}  # Omega compared the same units in every episode
 # Values changed by a decision record since the presets replaced default_config.
 ADOPTED = {("pendulum", "swingup", "emrl"): {"deterministic": "critic"},  # record 46
            ("acrobot", "balance", "emrl"): {"value_gradient_near": 0.2}}  # record 48
