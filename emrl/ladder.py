@@ -37,6 +37,7 @@ RUNGS = {
                        "max_log_weight", "actor_net.min_variance")),
         ("actor grid", ("actor_grid",)),
         ("omega by the critic", ("deterministic",)),
+        ("late candidates", ("late_candidates",)),
     ),
     ("acrobot", "balance"): (
         ("forgetting", ("critic_net.max_discount", "model_net.max_discount",

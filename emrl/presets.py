@@ -57,7 +57,7 @@ TABLE = {
     "initial_exploration": (2.5, 2.5, 2.5, 3.0, 3.0, 3.0),
     "actor_grid": (13, 13, 0, 0, 0, 0),
     "deterministic": ("critic", "mean", "mean", "mean", "mean", "mean"),
-    "late_candidates": (0, 0, 0, 0, 0, 0),
+    "late_candidates": (2, 0, 0, 0, 0, 0),
     "gradient_step": (32.0, 32.0, 32.0, 4.0, 4.0, 4.0),
     "gradient_noise": (3.0, 3.0, 3.0, 4.0, 4.0, 4.0),
     "state_scale": ((PI, 8.0), (PI, 8.0), (PI, 8.0), (0.3, 0.6, 2.0, 4.0),

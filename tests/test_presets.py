@@ -39,7 +39,8 @@ PAPER_CHANGES = {"actor_grid": 0, "max_log_weight": float("inf"), "delete_count"
 ADDED = {"deterministic": "mean",  # the deterministic actor was the expected output
          "late_candidates": 0}  # Omega compared the same units in every episode
 # Values changed by a decision record since the presets replaced default_config.
-ADOPTED = {("pendulum", "swingup", "emrl"): {"deterministic": "critic"},  # record 46
+ADOPTED = {("pendulum", "swingup", "emrl"): {"deterministic": "critic",  # record 46
+                                            "late_candidates": 2},  # record 55
            ("acrobot", "balance", "emrl"): {"value_gradient_near": 0.2}}  # record 48
 
 
