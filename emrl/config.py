@@ -119,7 +119,7 @@ class AgentConfig:
     late_ridge: float
     """> 0: critic_net's ridge becomes this after late_ridge_episode episodes"""
     late_ridge_episode: int
-    """learning episodes before late_ridge applies"""
+    """learning episodes before late_ridge and late_candidates apply"""
     value_gradient_near: float
     """value_gradient: its DHP states are the buffer's within this scaled norm of the upright"""
     produce_distance: float
