@@ -70,10 +70,10 @@ class AgentConfig:
     """samples per M-step of the critic's replay; 1 is step-wise"""
     buffer_size: int
     """decision transitions the critic keeps across episodes"""
-    model_sweeps: int
-    """v_model: the model's on-line passes over the buffer an episode, at least"""
+    mirror: bool
+    """NGnet critics: each episode is replayed and kept reflected through the upright too"""
     model_samples: int
-    """v_model: the model's samples an episode, at least (more passes while the buffer is small)"""
+    """v_model: the model's samples an episode, in as many passes over the buffer as cover them"""
     model_batch: int
     """v_model: samples per M-step of the model's passes"""
     model_action_width: float
@@ -160,6 +160,8 @@ class AgentConfig:
              "late_candidates is for the NGnet critics (they count episodes)"),
             (not (self.late_ridge and self.critic == "value_gradient"),
              "late_ridge is for the NGnet critics"),
+            (not (self.mirror and self.critic == "value_gradient"),
+             "mirror is for the NGnet critics"),
             (not (self.actor_replay and self.actor == "softmax"
                   and self.actor_fit == "importance"),
              "actor_replay needs actor_fit=quadrature (the buffer keeps no behaviour densities)"),
@@ -169,7 +171,7 @@ class AgentConfig:
                 raise ValueError(message)
         counts = ("hold", "quadrature_points", "actor_iterations", "replay_batch",
                   "buffer_size", "model_batch", "max_units")
-        sizes = ("replay_sweeps", "value_replay", "model_sweeps", "model_samples",
+        sizes = ("replay_sweeps", "value_replay", "model_samples",
                  "actor_replay", "actor_states", "actor_grid", "late_candidates",
                  "late_ridge_episode")
         positive = ("temperature", "max_log_weight", "initial_exploration", "gradient_step",

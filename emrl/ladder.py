@@ -22,8 +22,8 @@ from suite import progress as progress_file
 
 # Per task, the rungs in order: a name and the keys it changes (to their `emrl` values).
 # The order: the nets' numerics first, then what the task shows the learner (starts, falls),
-# the time scale of an action, the critic's learning and form, the actor's fit, last the
-# deterministic actor that is scored.
+# the time scale of an action, the critic's learning and form, the actor's fit, the
+# deterministic actor that is scored, last the critic's reflected data, which needs that actor.
 RUNGS = {
     ("pendulum", "swingup"): (
         ("forgetting", ("critic_net.max_discount", "model_net.max_discount",
@@ -38,6 +38,7 @@ RUNGS = {
         ("actor grid", ("actor_grid",)),
         ("omega by the critic", ("deterministic",)),
         ("late candidates", ("late_candidates",)),
+        ("mirror", ("mirror",)),
     ),
     ("acrobot", "balance"): (
         ("forgetting", ("critic_net.max_discount", "model_net.max_discount",

@@ -1,7 +1,8 @@
 """Named, complete configurations: every value of each preset of each task, in one table.
 
 - `emrl`: this project's learner, the soft-max actor (14) with the measured critic.
-- `previous`: the paper's previous method, the Q-gradient actor, with the same critic.
+- `previous`: the paper's previous method, the Q-gradient actor, with the same critic (but
+  for the mirror, record 57, which its rule did not test).
 - `paper`: the paper's algorithm as written: one NGnet Q(x, u) on-line at every 0.01 s step
   toward (13), lambda(t) tending to 1, units produced and deleted, the soft-max actor fitted
   by the modified on-line EM (20b), (22) at the episode's samples, starts near the upright.
@@ -40,7 +41,7 @@ TABLE = {
     "online_critic": (False, True, True, False, False, True),
     "replay_batch": (200, 20, 1, 20, 20, 1),
     "buffer_size": (2000, 2000, 2000, 2000, 2000, 2000),
-    "model_sweeps": (3, 3, 3, 3, 3, 3),
+    "mirror": (True, False, False, False, False, False),
     "model_samples": (6000, 6000, 6000, 6000, 6000, 6000),
     "model_batch": (500, 20, 20, 20, 20, 20),
     "model_action_width": (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),

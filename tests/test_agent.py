@@ -420,9 +420,9 @@ def _pendulum_learner(seed: int, **changes):
     return config, env, agent_module.Agent(config, 5.0), np.random.default_rng(seed)
 
 
-def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_buffer():
+def test_actor_replay_fits_the_last_buffer_states_and_the_model_replays_the_buffer():
     config, env, agent, rng = _pendulum_learner(
-        0, actor_replay=100, model_sweeps=2, model_samples=0, model_batch=30,
+        0, actor_replay=100, model_samples=420, model_batch=30, mirror=False,
         replay_sweeps=1, quadrature_points=5)
     for _ in range(2):  # 140 decision transitions in the buffer
         agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
@@ -446,7 +446,7 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
     np.testing.assert_allclose(weights.sum(), 100.0)  # normalised per state
     with pytest.raises(ValueError, match="actor_replay needs actor_fit=quadrature"):
         dataclasses.replace(config, actor_fit="importance")
-    for key in ("model_sweeps", "model_batch", "actor_replay", "actor_states",
+    for key in ("model_samples", "model_batch", "actor_replay", "actor_states",
                 "late_ridge_episode"):
         with pytest.raises(ValueError, match=key):
             with_overrides(config, {key: "-1"})
@@ -454,10 +454,10 @@ def test_actor_replay_fits_the_last_buffer_states_and_model_sweeps_replay_the_bu
 
 def test_model_samples_sets_the_model_passes_while_the_buffer_is_small():
     config, env, agent, rng = _pendulum_learner(
-        1, model_sweeps=1, model_samples=300, replay_sweeps=1, value_replay=0, actor_replay=50,
+        1, model_samples=300, mirror=False, replay_sweeps=1, value_replay=0, actor_replay=50,
         quadrature_points=3)
     passes = []
-    for _ in range(4):  # 70, 140, 210, 280 transitions: ceil(300 / size) passes, at least 1
+    for _ in range(4):  # 70, 140, 210, 280 transitions: ceil(300 / size) passes
         episode, calls = run.run_episode(env, agent, rng), []
         spy(agent.critic.model_net, calls)  # the replay's calls, not the on-line steps'
         agent.learn_episode([episode], rng)
@@ -474,7 +474,8 @@ def _second_actor_fit(**changes):
     """A pendulum learner (buffer of 100, quadrature of 5) after one episode; the samples and
     weights of the actor's fit after its second, and the buffer then."""
     config, env, agent, rng = _pendulum_learner(
-        0, actor_replay=100, replay_sweeps=1, model_sweeps=1, quadrature_points=5, **changes)
+        0, actor_replay=100, replay_sweeps=1, quadrature_points=5,
+        **{"mirror": False, **changes})
     agent.learn_episode(run.run_learning_episode(env, agent, rng), rng)
     episode = run.run_episode(env, agent, rng)
     calls = []
@@ -545,7 +546,7 @@ def test_restarts_fill_the_episodes_time_with_fresh_starts_after_each_fall():
 
 
 def test_replay_of_several_trajectories_cuts_the_lambda_returns_between_them():
-    config = preset("pendulum", "swingup")
+    config = dataclasses.replace(preset("pendulum", "swingup"), mirror=False)
     env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(3)})
     rng = np.random.default_rng(3)
     data = [run.run_episode(env, _RandomActor(config, rng), rng).arrays() for _ in range(2)]
@@ -566,6 +567,36 @@ def test_replay_of_several_trajectories_cuts_the_lambda_returns_between_them():
     np.testing.assert_allclose(targets, np.sort(np.concatenate(expected)), rtol=1e-12)
     assert not np.allclose(targets, np.sort(joined))
     assert critic.buffer.data.shape[0] == sum(d["actions"].size for d in data)
+
+
+def test_mirror_replays_and_keeps_each_trajectory_and_its_reflection_through_the_upright():
+    """With `mirror` the buffer holds every transition twice, the second time with its states,
+    action and next state negated and its reward and discount as they were, and V's pass over
+    the episode takes the reflected control steps too."""
+    config = preset("pendulum", "swingup")
+    assert config.mirror
+    env = suite.load("pendulum", "swingup", task_kwargs={"random": np.random.RandomState(4)})
+    rng = np.random.default_rng(4)
+    data = [run.run_episode(env, _RandomActor(config, rng), rng).arrays()]
+    critic = make_critic(config, 5.0)
+    calls = []
+    spy(critic.v.net, calls)
+    critic.replay(data, lambda s: np.zeros(len(s)), rng)
+    decisions, s = data[0]["actions"].size, 2
+    buffer = critic.buffer.data
+    assert buffer.shape[0] == 2 * decisions
+    real, reflected = buffer[:decisions], buffer[decisions:]
+    np.testing.assert_array_equal(real[:, :s], data[0]["states"][:-1])
+    np.testing.assert_array_equal(reflected[:, :s], -real[:, :s])
+    np.testing.assert_array_equal(reflected[:, s], -real[:, s])  # the action
+    np.testing.assert_array_equal(reflected[:, s + 1:s + 3], real[:, s + 1:s + 3])
+    np.testing.assert_array_equal(reflected[:, s + 3:], -real[:, s + 3:])
+    steps = data[0]["step_states"][:-1]
+    inputs = np.sort(calls[0][0], axis=0)  # the first pass over the episode's control steps
+    np.testing.assert_array_equal(
+        inputs, np.sort(critic.inputs.features(np.concatenate([steps, -steps])), axis=0))
+    with pytest.raises(ValueError, match="mirror is for the NGnet critics"):
+        dataclasses.replace(preset("acrobot", "balance"), mirror=True)
 
 
 def test_critic_diagnostics_pool_the_first_half_of_every_trajectory():

@@ -5,7 +5,7 @@ rule (`suite/evaluation.py`). A quantile over seeds, not one seed's curve, is as
 that dips for an episode or two (both tasks do, now and then) does not fail the test, while a
 learner that stops learning does. Measured with `emrl reproduce --seeds 4 --first-seed 0
 --tasks pendulum/swingup --presets emrl --episodes 30 --no-figures` (solved after episodes
-7, 9, 6, 9) and the same for acrobot/balance with 12 episodes (4, 9, 3, 4). The last test
+5, 9, 7, 9) and the same for acrobot/balance with 12 episodes (4, 9, 3, 4). The last test
 checks benchmarks/learned_return_calibration.py, which counts how often a learner passes a
 test of this kind over the seed draws of its runs (record 47).
 """
@@ -17,8 +17,11 @@ import numpy as np
 import pytest
 from learned_return_calibration import pass_probability  # benchmarks/
 
+import suite
 from emrl import run
+from emrl.agent import Agent
 from emrl.presets import preset
+from suite import evaluation
 from suite import progress as progress_file
 
 SEEDS = range(4)
@@ -32,7 +35,12 @@ def test_pendulum_emrl_solves_three_of_four_seeds_within_20_episodes():
     runs = _runs("pendulum", "swingup", 20)
     solved = [progress_file.episodes_to_success(rows) for rows in runs]
     assert sum(episode is not None for episode in solved) >= 3, solved
-    assert all(rows[0]["success_fraction"] == 0.0 for rows in runs)  # it is learned
+    # it is learned: the untrained agent succeeds from no start, one episode solves no seed
+    config = preset("pendulum", "swingup")
+    env = suite.load("pendulum", "swingup")
+    untrained = Agent(config, env.physics.torque_limit())
+    assert evaluation.evaluate(env, "pendulum", untrained.deterministic_policy).success_fraction == 0
+    assert not any(rows[0]["solved"] for rows in runs)
     assert sum(rows[-1]["success_fraction"] >= 0.9 and rows[-1]["hanging_success"]
                for rows in runs) >= 3
     assert np.median([rows[-1]["eval_mean_return"] - rows[0]["eval_mean_return"]

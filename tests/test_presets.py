@@ -40,7 +40,8 @@ ADDED = {"deterministic": "mean",  # the deterministic actor was the expected ou
          "late_candidates": 0}  # Omega compared the same units in every episode
 # Values changed by a decision record since the presets replaced default_config.
 ADOPTED = {("pendulum", "swingup", "emrl"): {"deterministic": "critic",  # record 46
-                                            "late_candidates": 2},  # record 55
+                                            "late_candidates": 2,  # record 55
+                                            "mirror": True},  # record 57
            ("acrobot", "balance", "emrl"): {"value_gradient_near": 0.2}}  # record 48
 
 
@@ -80,7 +81,9 @@ def test_each_preset_is_the_default_config_it_replaced(column):
         if field not in SHARED:
             assert value == old[RENAMED.get(field, field)], field
     # the settings that became constants held those constants' values
-    assert old["actor_sweeps"] == 1 and old["model_depth"] == 1 and not old["mirror"]
+    assert old["actor_sweeps"] == 1 and old["model_depth"] == 1
+    # model_samples alone sets the model's passes: model_sweeps never asked for more
+    assert old["model_sweeps"] * old["advantage_buffer"] <= old["model_samples"]
     assert old["actor_states_weighted"] == (old["actor_states"] > 0)
     assert old["value_replay_lambda"] == 0 and old["value_target"] == "behaviour"
     assert old["model_iterations"] == 0 and not old["model_step"]
@@ -113,7 +116,7 @@ def test_set_overrides_one_value_and_rejects_unknown_keys():
                             {"temperature": "0.3", "actor_net.ridge": "0.5"})
     assert config.temperature == 0.3 and config.actor_net.ridge == 0.5
     assert config.gamma == presets.preset("pendulum", "swingup").gamma
-    for key in ("mirror", "critic_net.ridge_scale", "domain"):
+    for key in ("model_sweeps", "critic_net.ridge_scale", "domain"):
         with pytest.raises(ValueError, match=f"unknown config key '{key}'"):
             with_overrides(config, {key: "1"})
 

@@ -82,9 +82,12 @@ class NGnetCritic:
 
     def _begin_replay(self, episodes: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
         """Counts the episode, lowers critic_net's ridge when due, adds the episode's
-        transitions to the buffer; returns its steps (`joined_steps`)."""
+        transitions (with `mirror`, and their reflections) to the buffer; returns its steps
+        (`joined_steps`)."""
         self.episodes += 1
         lower_ridge(next(iter(self.nets().values())), self.config, self.episodes)
+        if self.config.mirror:
+            episodes = episodes + [mirrored(episode) for episode in episodes]
         steps = joined_steps(episodes, self.config)
         self.buffer.extend(steps)
         return steps
@@ -125,6 +128,13 @@ def load_nets(arrays: dict[str, np.ndarray], nets: dict[str, NGnet]) -> None:
         prefix = f"{name}/"
         net.load_state_dict({key[len(prefix):]: value for key, value in arrays.items()
                              if key.startswith(prefix)})
+
+
+def mirrored(episode: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A trajectory reflected through the upright, states and actions negated: the pendulum's
+    and the acrobot's dynamics and rewards are symmetric under (x, u) -> (-x, -u)."""
+    return dict(episode, states=-episode["states"], step_states=-episode["step_states"],
+                actions=-episode["actions"])
 
 
 def joined_steps(episodes: list[dict[str, np.ndarray]],

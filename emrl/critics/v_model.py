@@ -71,14 +71,14 @@ class ModelCritic(NGnetCritic):
     def replay(self, episodes: list[dict[str, np.ndarray]], omega,
                rng: np.random.Generator) -> None:
         """The episode joins the buffer; rounds of a pass of V over the episode
-        (`replay_sweeps` of them) and of the model over the buffer (`model_sweeps`, or as
-        many as cover `model_samples`); then V's `value_replay` buffer passes."""
+        (`replay_sweeps` of them) and of the model over the buffer (as many as cover
+        `model_samples`); then V's `value_replay` buffer passes."""
         cfg = self.config
         steps = self._begin_replay(episodes)
         states, actions, rewards, _, next_states = self.buffer.columns()
         inputs = self.inputs(states, actions)
         outcomes = self._outcomes(states, next_states, rewards)
-        passes = max(cfg.model_sweeps, -(-cfg.model_samples // rewards.size))
+        passes = -(-cfg.model_samples // rewards.size)
         v_pass = self.v.episode_pass(steps)
         for sweep in range(max(cfg.replay_sweeps, passes)):
             if sweep < cfg.replay_sweeps:
