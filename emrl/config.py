@@ -170,10 +170,9 @@ class AgentConfig:
             if not ok:
                 raise ValueError(message)
         counts = ("hold", "quadrature_points", "actor_iterations", "replay_batch",
-                  "buffer_size", "model_batch", "max_units")
-        sizes = ("replay_sweeps", "value_replay", "model_samples",
-                 "actor_replay", "actor_states", "actor_grid", "late_candidates",
-                 "late_ridge_episode")
+                  "buffer_size", "model_samples", "model_batch", "max_units")
+        sizes = ("replay_sweeps", "value_replay", "actor_replay", "actor_states", "actor_grid",
+                 "late_candidates", "late_ridge_episode")
         positive = ("temperature", "max_log_weight", "initial_exploration", "gradient_step",
                     "gradient_noise", "value_gradient_near", "produce_distance")
         checks = {name: isinstance(getattr(self, name), int) and getattr(self, name) >= 1

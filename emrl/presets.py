@@ -2,7 +2,7 @@
 
 - `emrl`: this project's learner, the soft-max actor (14) with the measured critic.
 - `previous`: the paper's previous method, the Q-gradient actor, with the same critic (but
-  for the mirror, record 57, which its rule did not test).
+  for the mirror, record 57, which needs the soft-max actor's Omega).
 - `paper`: the paper's algorithm as written: one NGnet Q(x, u) on-line at every 0.01 s step
   toward (13), lambda(t) tending to 1, units produced and deleted, the soft-max actor fitted
   by the modified on-line EM (20b), (22) at the episode's samples, starts near the upright.
