@@ -582,15 +582,14 @@ def test_mirror_replays_and_keeps_each_trajectory_and_its_reflection_through_the
     calls = []
     spy(critic.v.net, calls)
     critic.replay(data, lambda s: np.zeros(len(s)), rng)
-    decisions, s = data[0]["actions"].size, 2
-    buffer = critic.buffer.data
-    assert buffer.shape[0] == 2 * decisions
-    real, reflected = buffer[:decisions], buffer[decisions:]
-    np.testing.assert_array_equal(real[:, :s], data[0]["states"][:-1])
-    np.testing.assert_array_equal(reflected[:, :s], -real[:, :s])
-    np.testing.assert_array_equal(reflected[:, s], -real[:, s])  # the action
-    np.testing.assert_array_equal(reflected[:, s + 1:s + 3], real[:, s + 1:s + 3])
-    np.testing.assert_array_equal(reflected[:, s + 3:], -real[:, s + 3:])
+    decisions = data[0]["actions"].size
+    assert critic.buffer.data.shape[0] == 2 * decisions
+    states, actions, rewards, discounts, next_states = critic.buffer.columns()
+    np.testing.assert_array_equal(states[:decisions], data[0]["states"][:-1])
+    for negated in (states, actions, next_states):
+        np.testing.assert_array_equal(negated[decisions:], -negated[:decisions])
+    for kept in (rewards, discounts):
+        np.testing.assert_array_equal(kept[decisions:], kept[:decisions])
     steps = data[0]["step_states"][:-1]
     inputs = np.sort(calls[0][0], axis=0)  # the first pass over the episode's control steps
     np.testing.assert_array_equal(

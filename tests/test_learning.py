@@ -39,7 +39,8 @@ def test_pendulum_emrl_solves_three_of_four_seeds_within_20_episodes():
     config = preset("pendulum", "swingup")
     env = suite.load("pendulum", "swingup")
     untrained = Agent(config, env.physics.torque_limit())
-    assert evaluation.evaluate(env, "pendulum", untrained.deterministic_policy).success_fraction == 0
+    before = evaluation.evaluate(env, "pendulum", untrained.deterministic_policy)
+    assert before.success_fraction == 0
     assert not any(rows[0]["solved"] for rows in runs)
     assert sum(rows[-1]["success_fraction"] >= 0.9 and rows[-1]["hanging_success"]
                for rows in runs) >= 3
