@@ -45,7 +45,6 @@ VARIANTS = {  # overrides of the pendulum's emrl preset, as `emrl train --set` t
     "replay": dict(hold="1", trace_lambda="0", replay_sweeps="3", **_Q_FORM),
     "hold 10": dict(hold="10", trace_lambda="0", replay_sweeps="0", **_Q_FORM),
     "hold+traces+replay": dict(hold="10", trace_lambda="0.95", replay_sweeps="3", **_Q_FORM),
-    "V+A": dict(critic="v_advantage"),
     "V+model (default)": dict(),
 }
 

@@ -12,7 +12,7 @@ import json
 from emrl.ngnet import NGnetConfig
 
 ACTORS = ("softmax", "gradient")
-CRITICS = ("q", "v_advantage", "v_model", "value_gradient")
+CRITICS = ("q", "v_model", "value_gradient")
 ACTOR_FITS = ("importance", "quadrature")
 ACTOR_UPDATES = ("online", "batch")
 DETERMINISTIC = ("mean", "critic")
@@ -49,7 +49,7 @@ class AgentConfig:
     actor: str
     """"softmax": the paper's stochastic actor (III-C); "gradient": the previous method"""
     critic: str
-    """what learns Q: "q" (one NGnet, (13)), "v_advantage", "v_model" or "value_gradient\""""
+    """what learns Q: "q" (one NGnet, (13)), "v_model" (V and a model) or "value_gradient\""""
     train_init: str
     """training starts: the task's default, or (pendulum) upright, bottom, uniform, mixed"""
     gamma: float
@@ -133,7 +133,7 @@ class AgentConfig:
     critic_net: NetConfig
     """Q, or V in the V forms"""
     model_net: NetConfig
-    """v_model: (x, u) -> (x' - x, R) of a held action; v_advantage: A(x, u)"""
+    """v_model: (x, u) -> (x' - x, R) of a held action"""
     actor_net: NetConfig
     """the actor's NGnet on the state"""
 

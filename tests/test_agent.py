@@ -75,26 +75,6 @@ def test_q_critic_target_is_13():
     np.testing.assert_allclose(inputs[0], [0.3 / np.pi, -1.0 / 8.0, 1.5 / 5.0], rtol=1e-4)
 
 
-def test_advantage_critic_learns_v_and_the_one_step_advantage():
-    config = with_overrides(preset("pendulum", "swingup"),
-                            {"critic": "v_advantage", "periodic_inputs": "false"})
-    critic = make_critic(config, 5.0)
-    critic.v.net.add_unit([0.0, 0.0], [2.0], width=3.0)
-    critic.a_net.add_unit([0.0, 0.0, 0.0], [0.0], width=3.0)
-    state, next_state = np.array([0.1, 0.2]), np.array([0.12, 0.25])
-    v_calls, a_calls = [], []
-    spy(critic.v.net, v_calls)
-    spy(critic.a_net, a_calls)
-    v_next = critic.value(next_state)[0]
-    critic.step(state, -2.0, 0.5, 0.9, next_state, lambda s: np.zeros(len(s)))
-    assert v_calls[0][1][0] == pytest.approx(0.5 + 0.9 * v_next)  # V toward (13) with V
-    advantage = 0.5 + 0.9 * critic.value(next_state)[0] - critic.value(state)[0]  # after V
-    assert a_calls[0][1][0] == pytest.approx(advantage)
-    q = critic.q(state[None], [-2.0])[0]
-    assert q == pytest.approx(critic.value(state)[0] + critic.a_net.predict(
-        critic.inputs(state[None], [-2.0]))[0, 0])
-
-
 def test_lambda_returns_by_hand():
     rewards, bootstrap, discount = np.array([1.0, 2.0, 3.0]), np.array([10.0, 20.0, 30.0]), \
         np.full(3, 0.5)
@@ -241,7 +221,7 @@ def test_config_overrides_and_validation():
                                       "critic": "q"})
     assert changed.temperature == 0.3 and changed.critic_net.ridge == 0.05
     assert changed.critic == "q"
-    with pytest.raises(ValueError, match="critic must be one of q, v_advantage, v_model"):
+    with pytest.raises(ValueError, match="critic must be one of q, v_model, value_gradient"):
         with_overrides(config, {"critic": "best"})
     with pytest.raises(ValueError, match="unknown config key 'temprature'"):
         with_overrides(config, {"temprature": "1"})

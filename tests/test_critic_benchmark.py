@@ -28,7 +28,7 @@ def test_every_q_variant_learns_from_its_episodes(name):
 
 
 def test_default_critic_is_scored_against_monte_carlo():
-    config = cb.variant_config(cb.VARIANTS["V+A"])
+    config = cb.variant_config(cb.VARIANTS["V+model (default)"])
     tests = cb.make_test_set(config, 10, 10, seed=8)
     scores = cb.evaluate_variant(config, episodes=2, seed=1, tests=tests)
     assert len(scores) == 2

@@ -28,7 +28,8 @@ def _old_kind(old: dict) -> str:
         return "value_gradient"
     if not old["advantage_critic"]:
         return "q"
-    return "v_model" if old["advantage_model"] else "v_advantage"
+    assert old["advantage_model"]  # no preset came from the V + A form (record 04)
+    return "v_model"
 
 
 # What the paper preset changed in the `faithful` configuration it grew from (record 41).

@@ -294,7 +294,7 @@ def test_a_run_with_many_settings_gets_a_short_distinct_folder_name(tmp_path):
     many = {key: "1e-6" for key in ("actor_net.ridge", "critic_net.ridge", "model_net.ridge")}
     many.update(actor_memory="0", actor_anchor="0", actor_iterations="10", fall_angle="0.5",
                 restarts="true", quadrature_points="41", replay_sweeps="0",
-                online_critic="false", value_replay="10", critic="v_advantage")
+                online_critic="false", value_replay="10", critic="q")
     jobs = reproduce.make_jobs([("pendulum", "swingup")], ["emrl"], range(2), 1,
                                fixed=many, grid={"temperature": ["0.3", "0.6"]})
     names = [job.name for job in jobs]

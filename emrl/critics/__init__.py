@@ -1,7 +1,6 @@
 """The critic kinds (Sec. III-B and this project's), behind one interface, `Critic`.
 
 - `q` [paper]: one NGnet Q(x, u) trained toward (13) on-line and lambda-returns in replay.
-- `v_advantage`: Q = V(x) + A(x, u), two NGnets; A learns the one-step advantage.
 - `v_model`: Q = R^(x, u) + gamma^k V(x^'(x, u)), an NGnet V and an NGnet model of the held
   action's outcome.
 - `value_gradient`: no NGnets; an affine model and a linear dV/dx by DHP, about the upright.
@@ -56,10 +55,10 @@ class Critic(Protocol):
 
 def make_critic(config: AgentConfig, torque_limit: float) -> Critic:
     """The critic of kind `config.critic`, with no units and an empty buffer."""
-    from emrl.critics import q, v_advantage, v_model, value_gradient
+    from emrl.critics import q, v_model, value_gradient
 
-    kinds = {"q": q.QCritic, "v_advantage": v_advantage.AdvantageCritic,
-             "v_model": v_model.ModelCritic, "value_gradient": value_gradient.ValueGradientCritic}
+    kinds = {"q": q.QCritic, "v_model": v_model.ModelCritic,
+             "value_gradient": value_gradient.ValueGradientCritic}
     return kinds[config.critic](config, torque_limit)
 
 

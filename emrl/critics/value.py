@@ -1,4 +1,4 @@
-"""V(x), the NGnet of the two V kinds (`v_advantage`, `v_model`), and its learning."""
+"""V(x), the `v_model` critic's NGnet on the state, and its learning."""
 
 from __future__ import annotations
 
