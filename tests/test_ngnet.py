@@ -160,6 +160,7 @@ def test_log_domain_exp_is_numpys_exp_to_the_bit_in_every_range():
             assert not np.signbit(got).any()
 
 
+
 def test_parameters_are_always_those_of_the_sums_to_the_bit():
     """add_unit solves only the new unit, the mini-batch step only the units it reached: the
     parameters stay exactly what a solve of every unit from its sums gives."""
@@ -251,11 +252,10 @@ def test_production_respects_max_units_and_deletion_removes_starved_units():
     np.testing.assert_allclose(disabled.means[1], [3.0])  # a starved unit is not overwritten
 
 
-def test_save_load_round_trip(tmp_path):
+def test_state_dict_round_trip():
     x, y = sample_true_ngnet(np.random.default_rng(10), 2000)
     net = NGnet(2, 1, NGnetConfig(init_width=(0.5, 0.3))).partial_fit(x, y)
-    net.save(tmp_path / "net.npz")
-    loaded = NGnet.load(tmp_path / "net.npz")
+    loaded = NGnet.from_state_dict(net.state_dict())
     np.testing.assert_array_equal(loaded.predict(x), net.predict(x))
     assert loaded.config == net.config and loaded.t == net.t and loaded.eta == net.eta
     net.partial_fit(x[:100], y[:100])
@@ -288,27 +288,6 @@ def test_the_ridge_scales_with_the_trace_of_the_covariance():
     ridge = 0.1 * np.trace(covariance) / 2 * np.ones(2)
     expected = covariance + np.diag(ridge + net.config.ridge_floor)
     np.testing.assert_allclose(net.covariances[0], expected, rtol=1e-9)
-
-
-def test_load_rejects_bad_files(tmp_path):
-    net = NGnet(1, 1)
-    net.add_unit([0.0], [1.0])
-    good = tmp_path / "good.npz"
-    net.save(good)
-    truncated = tmp_path / "truncated.npz"
-    truncated.write_bytes(good.read_bytes()[:100])
-    with pytest.raises(ValueError, match="truncated.npz: not a readable"):
-        NGnet.load(truncated)
-    other = tmp_path / "other.npz"
-    np.savez(other, kind=np.array("something"))
-    with pytest.raises(ValueError, match="not an NGnet"):
-        NGnet.load(other)
-    newer = tmp_path / "newer.npz"
-    arrays = dict(np.load(good))
-    arrays["format_version"] = np.array(99)
-    np.savez(newer, **arrays)
-    with pytest.raises(ValueError, match="format version 99"):
-        NGnet.load(newer)
 
 
 @pytest.mark.parametrize("field,value", [("init_width", -1.0), ("discount_a", 1.0),
@@ -366,18 +345,6 @@ def test_mini_batch_recovers_the_true_ngnet_like_the_stepwise_one():
     np.testing.assert_array_equal(zero.statistics()["xx"], before)
     with pytest.raises(ValueError, match="batch_size"):
         zero.partial_fit(x[:5], y[:5], batch_size=0)
-
-
-def test_saved_files_get_the_usual_permissions(tmp_path):
-    import os
-
-    net = NGnet(2, 1)
-    net.add_unit([0.0, 0.0], [1.0])
-    net.save(tmp_path / "net.npz")
-    umask = os.umask(0)
-    os.umask(umask)
-    assert (tmp_path / "net.npz").stat().st_mode & 0o777 == 0o666 & ~umask
-    assert not list(tmp_path.glob("*.tmp.npz"))
 
 
 def test_weighted_batch_em_equals_batch_em_on_the_samples_repeated():
@@ -533,4 +500,3 @@ def test_load_state_dict_puts_a_state_in_place_and_refuses_other_dimensions():
     np.testing.assert_array_equal(target.predict(x), net.predict(x))
     with pytest.raises(ValueError, match=r"dimensions \(2, 1\) for an NGnet of \(3, 1\)"):
         NGnet(3, 1).load_state_dict(net.state_dict())
-

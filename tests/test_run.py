@@ -7,7 +7,7 @@ import pytest
 
 import emrl
 import suite
-from emrl import cli, run
+from emrl import cli, npzfile, run
 from emrl.agent import Agent
 from emrl.presets import preset
 from suite import progress as progress_file
@@ -236,3 +236,35 @@ def test_non_finite_statistics_stop_training_and_keep_the_last_checkpoint(tmp_pa
         run.train(run_config(), 0, 3, out, media=False)
     assert run.load_agent(out).episode == 1
     assert len(progress_file.read_progress(out / "progress.csv")) == 1
+
+
+def test_npz_files_refuse_truncated_foreign_and_newer_files(tmp_path):
+    """emrl/npzfile.py, which writes agent.npz: each bad file is one ValueError naming it."""
+    good = tmp_path / "good.npz"
+    npzfile.save(good, {"a": np.arange(3.0)}, "emrl.test", 1)
+    np.testing.assert_array_equal(npzfile.load(good, "emrl.test", 1, "a test file")["a"],
+                                  np.arange(3.0))
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(good.read_bytes()[:100])
+    with pytest.raises(ValueError, match="truncated.npz: not a readable"):
+        npzfile.load(truncated, "emrl.test", 1, "a test file")
+    other = tmp_path / "other.npz"
+    np.savez(other, kind=np.array("something"))
+    with pytest.raises(ValueError, match="holds something, not a test file"):
+        npzfile.load(other, "emrl.test", 1, "a test file")
+    newer = tmp_path / "newer.npz"
+    arrays = dict(np.load(good))
+    arrays["format_version"] = np.array(99)
+    np.savez(newer, **arrays)
+    with pytest.raises(ValueError, match="format version 99"):
+        npzfile.load(newer, "emrl.test", 1, "a test file")
+
+
+def test_saved_files_get_the_usual_permissions(tmp_path):
+    import os
+
+    npzfile.save(tmp_path / "net.npz", {"a": np.zeros(2)}, "emrl.test", 1)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "net.npz").stat().st_mode & 0o777 == 0o666 & ~umask
+    assert not list(tmp_path.glob("*.tmp.npz"))

@@ -35,6 +35,6 @@ The numerical traps of on-line EM and their guards (see the notes):
 """
 
 from emrl.ngnet.config import NGnetConfig
-from emrl.ngnet.model import FORMAT_VERSION, NGnet
+from emrl.ngnet.model import NGnet
 
-__all__ = ["FORMAT_VERSION", "NGnet", "NGnetConfig"]
+__all__ = ["NGnet", "NGnetConfig"]

@@ -8,19 +8,15 @@ import math
 
 import numpy as np
 
-from emrl import npzfile
 from emrl.ngnet import numeric
 from emrl.ngnet.batch import BatchEM
 from emrl.ngnet.config import NGnetConfig
 from emrl.ngnet.online import OnlineEM
 
-FORMAT_VERSION = 1
-_KIND = "emrl.NGnet"
-
 
 class NGnet(OnlineEM, BatchEM):
     """Normalized Gaussian network y(x) = sum_i N_i(x) W~_i x~ (1a): parameters, E-step, M-step,
-    units and files; its on-line EM (6)-(9) is `OnlineEM`'s, its batch EM (3)-(5) `BatchEM`'s."""
+    units and state; its on-line EM (6)-(9) is `OnlineEM`'s, its batch EM (3)-(5) `BatchEM`'s."""
 
     def __init__(self, input_dim: int, output_dim: int, config: NGnetConfig | None = None):
         """An empty network; units come from `add_unit`, `partial_fit` or `fit`."""
@@ -381,7 +377,7 @@ class NGnet(OnlineEM, BatchEM):
         self._stats, self._usage = self._stats[keep], self._usage[keep]
         self._m_step()
 
-    # ----------------------------------------------------------------- files
+    # ----------------------------------------------------------------- state
     def state_dict(self) -> dict[str, np.ndarray]:
         """Everything needed to rebuild the network exactly, as arrays."""
         return {
@@ -415,19 +411,6 @@ class NGnet(OnlineEM, BatchEM):
         self.t, self.eta = int(state["t"]), float(state["eta"])
         self._init_width = np.array(state["init_width"], dtype=float)
         self._m_step()
-
-    def save(self, path) -> None:
-        """Writes the full state to `.npz` (atomically: temporary file, then rename)."""
-        npzfile.save(path, self.state_dict(), _KIND, FORMAT_VERSION)
-
-    @classmethod
-    def load(cls, path) -> NGnet:
-        """Reads a network written by `save`; a bad file raises ValueError naming it."""
-        arrays = npzfile.load(path, _KIND, FORMAT_VERSION, "an NGnet")
-        try:
-            return cls.from_state_dict(arrays)
-        except (KeyError, ValueError, np.linalg.LinAlgError) as error:
-            raise ValueError(f"{path}: broken NGnet state ({error})") from None
 
 
 def heaviest(weights: np.ndarray, count: int) -> np.ndarray:
