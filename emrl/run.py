@@ -298,8 +298,7 @@ def folder_lock(folder):
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            handle.seek(0)
-            holder = handle.read().strip() or "another process"
+            holder = _holder(handle)
             handle.close()
             raise ValueError(f"{folder} is in use by another run ({holder}); wait for it to "
                              "end or choose another --out") from None
@@ -314,6 +313,18 @@ def folder_lock(folder):
         _HELD[folder][1] -= 1
         if not _HELD[folder][1]:
             _HELD.pop(folder)[0].close()  # closing the file releases the lock
+
+
+def _holder(handle) -> str:
+    """The name a lock's holder writes into its lock file just after taking the lock, read
+    again for up to 0.1 s while the file is still empty (the holder between the two)."""
+    for _ in range(50):
+        handle.seek(0)
+        holder = handle.read().strip()
+        if holder:
+            return holder
+        time.sleep(0.002)
+    return "another process"
 
 
 def prepare_run_folder(out: pathlib.Path, overwrite: bool = False) -> None:
