@@ -63,7 +63,7 @@ class AgentConfig:
     replay_sweeps: int
     """critic passes over the saved episode between episodes"""
     value_replay: int
-    """V forms: passes of V over the buffer toward R + gamma^k V(x')"""
+    """v_model: passes of V over the buffer toward R + gamma^k V(x')"""
     online_critic: bool
     """the critic learns at every decision step (III-D 1-3)"""
     replay_batch: int
@@ -131,7 +131,7 @@ class AgentConfig:
     discount_a: float
     """every net: a of the schedule lambda(t) = 1 - (1 - a) / (a t + 1)"""
     critic_net: NetConfig
-    """Q, or V in the V forms"""
+    """Q, or V in v_model"""
     model_net: NetConfig
     """v_model: (x, u) -> (x' - x, R) of a held action"""
     actor_net: NetConfig
