@@ -160,7 +160,6 @@ def test_log_domain_exp_is_numpys_exp_to_the_bit_in_every_range():
             assert not np.signbit(got).any()
 
 
-
 def test_parameters_are_always_those_of_the_sums_to_the_bit():
     """add_unit solves only the new unit, the mini-batch step only the units it reached: the
     parameters stay exactly what a solve of every unit from its sums gives."""

@@ -263,8 +263,8 @@ def test_npz_files_refuse_truncated_foreign_and_newer_files(tmp_path):
 def test_saved_files_get_the_usual_permissions(tmp_path):
     import os
 
-    npzfile.save(tmp_path / "net.npz", {"a": np.zeros(2)}, "emrl.test", 1)
+    npzfile.save(tmp_path / "file.npz", {"a": np.zeros(2)}, "emrl.test", 1)
     umask = os.umask(0)
     os.umask(umask)
-    assert (tmp_path / "net.npz").stat().st_mode & 0o777 == 0o666 & ~umask
+    assert (tmp_path / "file.npz").stat().st_mode & 0o777 == 0o666 & ~umask
     assert not list(tmp_path.glob("*.tmp.npz"))
