@@ -2,17 +2,26 @@
 
     python benchmarks/fingerprint.py [--task pendulum/swingup] [--preset emrl]
                                      [--episodes 10] [--seed 3] [--set KEY=VALUE ...]
-    python benchmarks/fingerprint.py --recorded
+    python benchmarks/fingerprint.py --recorded | --record
 
 Run it before and after a change meant to leave every number as it was (a faster way to
 compute the same thing): the printed sums, with all their digits, must be equal; two runs with
 the same config and seed always give the same fingerprint. With `--recorded` it runs every
-configuration of tests/data/fingerprints.json and says, for each, whether it still matches.
+configuration of tests/data/fingerprints.json and says, for each, whether it still matches;
+`--record` writes them anew (only at a commit whose learner is the one recorded, on a new
+machine kind, say: record 33).
+
+The last bits of a run depend on the CPU's vector loops in NumPy and OpenBLAS, and 40 episodes
+of a chaotic plant grow them into another run. So the script runs itself on one numeric
+platform, `PLATFORM`: NumPy's AVX2 loops and OpenBLAS's Haswell kernels, which every x86-64
+machine with AVX2 runs with the same instructions, an AVX-512 one included.
 """
 
 import argparse
 import json
+import os
 import pathlib
+import sys
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -24,6 +33,7 @@ from emrl.config import AgentConfig
 from emrl.presets import parse_overrides, preset, with_overrides
 
 RECORDED = pathlib.Path(__file__).parents[1] / "tests" / "data" / "fingerprints.json"
+PLATFORM = {"NPY_ENABLE_CPU_FEATURES": "X86_V3", "OPENBLAS_CORETYPE": "Haswell"}
 
 
 def fingerprint(config: AgentConfig, seed: int, episodes: int) -> dict[str, object]:
@@ -54,15 +64,28 @@ def config_of(key: str) -> AgentConfig:
                           dict(item.split("=") for item in overrides))
 
 
-def recorded() -> int:
-    """Runs the recorded configurations; returns how many no longer match."""
-    differ = 0
-    for key, entry in json.loads(RECORDED.read_text()).items():
-        same = fingerprint(config_of(key), entry["seed"], entry["episodes"]) == \
-            entry["fingerprint"]
+def recorded(record: bool = False) -> int:
+    """Runs the recorded configurations; returns how many no longer match. With `record`,
+    writes what they give instead."""
+    entries, differ = json.loads(RECORDED.read_text()), 0
+    for key, entry in entries.items():
+        now = fingerprint(config_of(key), entry["seed"], entry["episodes"])
+        same = now == entry["fingerprint"]
         differ += not same
+        entry["fingerprint"] = now
         print(f"{key}: {'identical' if same else 'DIFFERENT'}", flush=True)
+    if record:
+        RECORDED.write_text(json.dumps(entries, indent=1) + "\n")
+        print(f"wrote {RECORDED}")
     return differ
+
+
+def on_platform() -> None:
+    """Runs this script again on `PLATFORM` unless it already is (NumPy and OpenBLAS read it
+    when they load)."""
+    if any(os.environ.get(name) != value for name, value in PLATFORM.items()):
+        os.execve(sys.executable, [sys.executable, __file__, *sys.argv[1:]],
+                  {**os.environ, **PLATFORM})
 
 
 def main() -> None:
@@ -74,11 +97,16 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=3)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config value (repeatable)")
-    parser.add_argument("--recorded", action="store_true",
-                        help="check every configuration of tests/data/fingerprints.json")
+    parser.add_argument("--json", action="store_true", help="print the fingerprint as JSON")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--recorded", action="store_true",
+                       help="check every configuration of tests/data/fingerprints.json")
+    which.add_argument("--record", action="store_true",
+                       help="write every configuration of tests/data/fingerprints.json anew")
     args = parser.parse_args()
-    if args.recorded:
-        raise SystemExit(1 if recorded() else 0)
+    on_platform()
+    if args.recorded or args.record:
+        raise SystemExit(1 if recorded(args.record) and not args.record else 0)
     if args.episodes < 1 or args.seed < 0:
         parser.error(f"--episodes must be >= 1 and --seed >= 0; got {args.episodes}, {args.seed}")
     domain, task = args.task.split("/")
@@ -86,8 +114,12 @@ def main() -> None:
         config = with_overrides(preset(domain, task, args.preset), parse_overrides(args.set))
     except ValueError as error:
         parser.error(str(error))
-    for name, value in fingerprint(config, args.seed, args.episodes).items():
-        print(f"{name}: {value}")
+    prints = fingerprint(config, args.seed, args.episodes)
+    if args.json:
+        print(json.dumps(prints))
+    else:
+        for name, value in prints.items():
+            print(f"{name}: {value}")
 
 
 if __name__ == "__main__":
