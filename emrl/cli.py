@@ -9,6 +9,7 @@
 """
 
 import argparse
+import contextlib
 import os
 import pathlib
 import signal
@@ -264,7 +265,10 @@ def _run_jobs(args, jobs: list, name: str) -> int:
     if args.address and args.backend != "ray":
         raise ValueError("--address needs --backend ray")
     run.make_writable_folder(args.out / "runs")
-    with tqdm(total=len(jobs), unit="run", desc=name) as bar:
+    # Ray joined before the bar starts, so that a refused connection prints one line
+    backend = (reproduce.ray_session(args.workers, args.address) if args.backend == "ray"
+               else contextlib.nullcontext())
+    with backend, tqdm(total=len(jobs), unit="run", desc=name) as bar:
         return reproduce.run_all(jobs, args.out / "runs", args.backend, args.workers,
                                  args.address, progress=lambda job: bar.update(1))
 

@@ -16,6 +16,7 @@ import datetime
 import hashlib
 import itertools
 import json
+import logging
 import math
 import multiprocessing
 import os
@@ -206,26 +207,35 @@ def _stop(pool: ProcessPoolExecutor, others: set) -> None:
     pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
-         done: Callable) -> None:
+@contextlib.contextmanager
+def ray_session(workers: int, address: str | None):
+    """Ray for the block: joined at `address`, or started here with `workers` CPUs; a Ray
+    this process has already started is used as it is."""
     try:
         import ray
     except ImportError:
         raise ValueError("the ray backend needs the ray extra: pip install -e \".[ray]\"") \
             from None
-    started = not ray.is_initialized()
-    if started:
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:  # a local Ray of `workers` CPUs; its object store kept small
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                     object_store_memory=100 * 1024**2)
+    if ray.is_initialized():
+        yield ray
+        return
+    options = {"log_to_driver": False, "logging_level": logging.WARNING}
+    if address:
+        ray.init(address=address, **options)
+    else:  # a local Ray of `workers` CPUs; its object store kept small
+        ray.init(num_cpus=workers, include_dashboard=False, object_store_memory=100 * 1024**2,
+                 **options)
     try:
-        with contextlib.ExitStack() as locks:  # each job's folder here, until it is written
-            _ray_tasks(ray, jobs, root, done, locks)
+        yield ray
     finally:
-        if started:
-            ray.shutdown()
+        ray.shutdown()
+
+
+def _ray(jobs: list[Job], root: pathlib.Path, workers: int, address: str | None,
+         done: Callable) -> None:
+    # each job's folder is locked here until its files are written
+    with ray_session(workers, address) as ray, contextlib.ExitStack() as locks:
+        _ray_tasks(ray, jobs, root, done, locks)
 
 
 def _ray_tasks(ray, jobs: list[Job], root: pathlib.Path, done: Callable,

@@ -1,12 +1,15 @@
 """`emrl reproduce --backend ray --address` against a real Ray cluster: a head and a separate
 worker node started as processes with `ray start`, as on a machine room's nodes.
 
-One test checks that the cluster's runs equal the local backend's; the other kills a process
-running a task mid-run and checks that the reproduction still completes, every run once.
+One test checks that the cluster's runs equal the local backend's; another kills a process
+running a task mid-run and checks that the reproduction still completes, every run once; a
+third checks that a client without the cluster's token gets one line. The cluster uses Ray's
+token authentication (the default from Ray 2.61), its token in a file of the test's own.
 """
 
 import os
 import pathlib
+import secrets
 import signal
 import socket
 import subprocess
@@ -32,11 +35,16 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
-    """A Ray head (1 CPU) and a worker node (1 CPU) on this machine; yields the address."""
+    """A Ray head (1 CPU) and a worker node (1 CPU) on this machine, with token
+    authentication; yields the address and the environment that holds the token."""
+    token = tmp_path_factory.mktemp("ray") / "auth_token"
+    token.write_text(secrets.token_hex(32))
     port = _free_port()
     address = f"127.0.0.1:{port}"
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "token",
+           "RAY_AUTH_TOKEN_PATH": str(token)}
     env.pop("RAY_ADDRESS", None)
+    env.pop("RAY_AUTH_TOKEN", None)
     common = ["--num-cpus", "1", "--disable-usage-stats"]
     subprocess.run([RAY, "start", "--head", "--node-ip-address", "127.0.0.1", "--port",
                     str(port), "--include-dashboard", "false", *common], env=env, check=True,
@@ -44,17 +52,17 @@ def cluster(tmp_path_factory):
     try:
         subprocess.run([RAY, "start", "--address", address, "--node-ip-address", "127.0.0.1",
                         *common], env=env, check=True, capture_output=True, timeout=120)
-        yield address
+        yield address, env
     finally:
         subprocess.run([RAY, "stop", "--force"], env=env, capture_output=True, timeout=120)
 
 
-def _reproduce(out: pathlib.Path, *options: str, seeds: int = 2,
-               episodes: int = 2) -> subprocess.Popen:
+def _reproduce(out: pathlib.Path, *options: str, seeds: int = 2, episodes: int = 2,
+               env: dict | None = None) -> subprocess.Popen:
     return subprocess.Popen(
         [EMRL, "reproduce", "--tasks", "pendulum/swingup", "--presets", "emrl", "--seeds",
          str(seeds), "--episodes", str(episodes), "--no-figures", "--out", str(out), *options],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
 
 
 def _rows(out: pathlib.Path) -> dict[str, list[dict]]:
@@ -77,7 +85,8 @@ def _task_processes() -> list[int]:
 
 def test_cluster_runs_equal_the_local_backends(cluster, tmp_path):
     """The same runs on the two-node cluster and on the local process pool, row for row."""
-    remote = _reproduce(tmp_path / "ray", "--backend", "ray", "--address", cluster)
+    address, env = cluster
+    remote = _reproduce(tmp_path / "ray", "--backend", "ray", "--address", address, env=env)
     local = _reproduce(tmp_path / "local", "--workers", "1")
     for process in (remote, local):
         _, err = process.communicate(timeout=600)
@@ -89,8 +98,9 @@ def test_cluster_runs_equal_the_local_backends(cluster, tmp_path):
 def test_a_killed_worker_loses_no_run(cluster, tmp_path):
     """A worker process killed while it trains: Ray runs its task again, every run ends
     with all its episodes, once, equal to the same runs on the local backend."""
-    remote = _reproduce(tmp_path / "ray", "--backend", "ray", "--address", cluster, seeds=3,
-                        episodes=8)
+    address, env = cluster
+    remote = _reproduce(tmp_path / "ray", "--backend", "ray", "--address", address, seeds=3,
+                        episodes=8, env=env)
     deadline, killed = time.monotonic() + 300, None
     while killed is None and time.monotonic() < deadline and remote.poll() is None:
         for pid in _task_processes():
@@ -112,3 +122,17 @@ def test_a_killed_worker_loses_no_run(cluster, tmp_path):
     assert sorted(rows) == [f"pendulum-swingup-emrl-seed{seed}" for seed in range(3)]
     assert all(len(runs) == 8 for runs in rows.values())
     assert rows == _rows(tmp_path / "local")
+
+
+def test_a_client_without_the_token_gets_one_line(cluster, tmp_path):
+    """`--address` to a cluster whose token this machine lacks: exit code 2, one line on
+    stderr that says how to get the token, and no run started."""
+    address, env = cluster
+    env = {key: value for key, value in env.items() if key != "RAY_AUTH_TOKEN_PATH"}
+    env["HOME"] = str(tmp_path)  # no ~/.ray/auth_token either
+    process = _reproduce(tmp_path / "ray", "--backend", "ray", "--address", address, env=env)
+    _, err = process.communicate(timeout=300)
+    lines = err.decode().strip().splitlines()
+    assert process.returncode == 2, err.decode()[-2000:]
+    assert len(lines) == 1 and "token" in lines[0], err.decode()
+    assert not any((tmp_path / "ray" / "runs").iterdir())
