@@ -486,7 +486,10 @@ def test_the_step_wise_and_mini_batch_paths_share_one_e_step_to_rounding():
         assert stepwise.n_units == batched.n_units
         np.testing.assert_allclose(stepwise.statistics()["xx"], batched.statistics()["xx"],
                                    rtol=1e-12, atol=1e-300)
-        np.testing.assert_allclose(stepwise.regressors, batched.regressors, rtol=1e-9)
+        # rounding is relative to the regressors' scale: an entry near 0 differs relatively
+        scale = np.abs(batched.regressors).max()
+        np.testing.assert_allclose(stepwise.regressors, batched.regressors, rtol=1e-9,
+                                   atol=1e-12 * scale)
         assert stepwise.eta == pytest.approx(batched.eta, rel=1e-12)
 
 
