@@ -222,9 +222,9 @@ def ray_session(workers: int, address: str | None):
     options = {"log_to_driver": False, "logging_level": logging.WARNING}
     if address:
         ray.init(address=address, **options)
-    else:  # a local Ray of `workers` CPUs; its object store kept small
-        ray.init(num_cpus=workers, include_dashboard=False, object_store_memory=100 * 1024**2,
-                 **options)
+    else:  # a new local Ray of `workers` CPUs, not one `ray start` left running; small store
+        ray.init(address="local", num_cpus=workers, include_dashboard=False,
+                 object_store_memory=100 * 1024**2, **options)
     try:
         yield ray
     finally:

@@ -3,8 +3,9 @@ worker node started as processes with `ray start`, as on a machine room's nodes.
 
 One test checks that the cluster's runs equal the local backend's; another kills a process
 running a task mid-run and checks that the reproduction still completes, every run once; a
-third checks that a client without the cluster's token gets one line. The cluster uses Ray's
-token authentication (the default from Ray 2.61), its token in a file of the test's own.
+third checks that a client without the cluster's token gets one line; a fourth that without
+`--address` a local Ray runs, not the cluster. The cluster uses Ray's token authentication
+(the default from Ray 2.61), its token in a file of the test's own.
 """
 
 import os
@@ -136,3 +137,17 @@ def test_a_client_without_the_token_gets_one_line(cluster, tmp_path):
     assert process.returncode == 2, err.decode()[-2000:]
     assert len(lines) == 1 and "token" in lines[0], err.decode()
     assert not any((tmp_path / "ray" / "runs").iterdir())
+
+
+def test_without_an_address_a_new_local_ray_runs_beside_the_cluster(cluster, tmp_path):
+    """`--backend ray` without `--address` on a machine where `ray start` left a cluster
+    running: a local Ray of `--workers` CPUs is started for the runs (joining the cluster
+    with a CPU count would be refused), and every run is written."""
+    _, env = cluster
+    process = _reproduce(tmp_path / "ray", "--backend", "ray", "--workers", "1", episodes=1,
+                         env=env)
+    _, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err.decode()[-2000:]
+    rows = _rows(tmp_path / "ray")
+    assert sorted(rows) == [f"pendulum-swingup-emrl-seed{seed}" for seed in range(2)]
+    assert all(len(runs) == 1 for runs in rows.values())
