@@ -11,6 +11,8 @@ test of this kind over the seed draws of its runs (record 47).
 """
 
 import math
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from itertools import combinations
 
 import numpy as np
@@ -27,8 +29,17 @@ from suite import progress as progress_file
 SEEDS = range(4)
 
 
+def _rows(job: tuple[str, str, int, int]) -> list[dict]:
+    domain, task, episodes, seed = job
+    return run.train(preset(domain, task), seed, episodes).rows
+
+
 def _runs(domain: str, task: str, episodes: int) -> list[list[dict]]:
-    return [run.train(preset(domain, task), seed, episodes).rows for seed in SEEDS]
+    """Each seed's progress rows, the seeds trained on two processes (a run's bits do not
+    depend on the process it runs in)."""
+    jobs = [(domain, task, episodes, seed) for seed in SEEDS]
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(_rows, jobs))
 
 
 def test_pendulum_emrl_solves_three_of_four_seeds_within_20_episodes():
