@@ -127,7 +127,7 @@ def test_a_killed_worker_loses_no_run(cluster, tmp_path):
 
 def test_a_client_without_the_token_gets_one_line(cluster, tmp_path):
     """`--address` to a cluster whose token this machine lacks: exit code 2, one line on
-    stderr that says how to get the token, and no run started."""
+    stderr that names the token, and no run started."""
     address, env = cluster
     env = {key: value for key, value in env.items() if key != "RAY_AUTH_TOKEN_PATH"}
     env["HOME"] = str(tmp_path)  # no ~/.ray/auth_token either
