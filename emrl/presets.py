@@ -52,7 +52,7 @@ TABLE = {
     "actor_states": (250, 0, 0, 0, 0, 0),
     "max_log_weight": (5.0, 5.0, INF, 5.0, 5.0, INF),
     "actor_update": ("batch", "batch", "online", "batch", "batch", "online"),
-    "actor_iterations": (3, 3, 3, 10, 10, 3),
+    "actor_iterations": (3, 3, 3, 3, 10, 3),
     "actor_anchor": (2.0, 2.0, 2.0, 0.0, 0.0, 2.0),
     "actor_memory": (0.8, 0.8, 0.8, 0.0, 0.0, 0.8),
     "initial_exploration": (2.5, 2.5, 2.5, 3.0, 3.0, 3.0),

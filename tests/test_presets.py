@@ -43,7 +43,8 @@ ADDED = {"deterministic": "mean",  # the deterministic actor was the expected ou
 ADOPTED = {("pendulum", "swingup", "emrl"): {"deterministic": "critic",  # record 46
                                             "late_candidates": 2,  # record 55
                                             "mirror": True},  # record 57
-           ("acrobot", "balance", "emrl"): {"value_gradient_near": 0.2}}  # record 48
+           ("acrobot", "balance", "emrl"): {"value_gradient_near": 0.2,  # record 48
+                                            "actor_iterations": 3}}  # record 58
 
 
 def _old_config(column) -> dict:
