@@ -10,6 +10,8 @@ import suite
 from emrl import cli, run
 from suite import evaluation, rollout
 
+pytestmark = pytest.mark.xdist_group("test_agent_media")  # one process trains `acrobot_run`
+
 
 @pytest.fixture(scope="module")
 def acrobot_run(tmp_path_factory):

@@ -22,6 +22,7 @@ import pytest
 from suite import progress as progress_file
 
 pytest.importorskip("ray", reason="the ray extra is not installed (pip install -e '.[ray]')")
+pytestmark = pytest.mark.xdist_group("ray")  # the cluster's `ray stop` ends every Ray here
 
 RAY = pathlib.Path(sys.executable).with_name("ray")
 EMRL = pathlib.Path(sys.executable).with_name("emrl")

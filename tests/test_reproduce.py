@@ -164,6 +164,7 @@ def _progress_without_time(root, job, folder=None):
             for row in progress_file.read_progress(folder / "progress.csv")]
 
 
+@pytest.mark.xdist_group("ray")  # beside the cluster tests, whose `ray stop` would end it
 def test_local_and_ray_backends_give_identical_runs(tmp_path):
     pytest.importorskip("ray", reason="the ray extra is not installed (pip install -e '.[ray]')")
     jobs = reproduce.make_jobs([("pendulum", "swingup")], ["emrl"], [0, 1], 2)

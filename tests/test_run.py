@@ -12,6 +12,8 @@ from emrl.agent import Agent
 from emrl.presets import preset
 from suite import progress as progress_file
 
+pytestmark = pytest.mark.xdist_group("test_run")  # one process trains `pendulum_run` once
+
 
 @pytest.fixture(scope="module")
 def pendulum_run(tmp_path_factory):
