@@ -11,8 +11,6 @@ test of this kind over the seed draws of its runs (record 47).
 """
 
 import math
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from itertools import combinations
 
 import numpy as np
@@ -20,7 +18,7 @@ import pytest
 from learned_return_calibration import pass_probability  # benchmarks/
 
 import suite
-from emrl import run
+from emrl import reproduce
 from emrl.agent import Agent
 from emrl.presets import preset
 from suite import evaluation
@@ -29,21 +27,16 @@ from suite import progress as progress_file
 SEEDS = range(4)
 
 
-def _rows(job: tuple[str, str, int, int]) -> list[dict]:
-    domain, task, episodes, seed = job
-    return run.train(preset(domain, task), seed, episodes).rows
+def _runs(domain: str, task: str, episodes: int, root) -> list[list[dict]]:
+    """Each seed's progress rows of the emrl preset, trained as `emrl reproduce` trains them,
+    on two worker processes (a run's bits do not depend on the process it runs in)."""
+    jobs = reproduce.make_jobs([(domain, task)], ["emrl"], SEEDS, episodes)
+    reproduce.run_all(jobs, root, workers=2)
+    return [progress_file.read_progress(root / job.name / "progress.csv") for job in jobs]
 
 
-def _runs(domain: str, task: str, episodes: int) -> list[list[dict]]:
-    """Each seed's progress rows, the seeds trained on two processes (a run's bits do not
-    depend on the process it runs in)."""
-    jobs = [(domain, task, episodes, seed) for seed in SEEDS]
-    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(_rows, jobs))
-
-
-def test_pendulum_emrl_solves_three_of_four_seeds_within_20_episodes():
-    runs = _runs("pendulum", "swingup", 20)
+def test_pendulum_emrl_solves_three_of_four_seeds_within_20_episodes(tmp_path):
+    runs = _runs("pendulum", "swingup", 20, tmp_path)
     solved = [progress_file.episodes_to_success(rows) for rows in runs]
     assert sum(episode is not None for episode in solved) >= 3, solved
     # it is learned: the untrained agent succeeds from no start, one episode solves no seed
@@ -59,8 +52,8 @@ def test_pendulum_emrl_solves_three_of_four_seeds_within_20_episodes():
                       for rows in runs]) > 300.0
 
 
-def test_acrobot_emrl_solves_three_of_four_seeds_within_10_episodes():
-    runs = _runs("acrobot", "balance", 10)
+def test_acrobot_emrl_solves_three_of_four_seeds_within_10_episodes(tmp_path):
+    runs = _runs("acrobot", "balance", 10, tmp_path)
     solved = [progress_file.episodes_to_success(rows) for rows in runs]
     assert sum(episode is not None for episode in solved) >= 3, solved
     assert all(math.isnan(rows[0]["actor_weight_ess"]) for rows in runs)  # no fit yet
